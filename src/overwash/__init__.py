@@ -1,0 +1,2 @@
+"""overwash: ISPH wave basin with a floating elastic plate and overwash."""
+__version__ = "0.1.0"

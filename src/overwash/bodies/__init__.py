@@ -1,0 +1,1 @@
+"""Moving bodies: the piston wave paddle (prescribed motion)."""

@@ -1,0 +1,85 @@
+"""Read a case file and turn every kind of bad input into one line that names the field."""
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from .schema import Case
+
+
+class CaseError(ValueError):
+    """A case file that cannot be run; str() is a single line naming the field."""
+
+
+def _loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "case"
+
+
+def _one_line(err: ValidationError) -> str:
+    e = err.errors()[0]
+    loc = _loc(tuple(p for p in e["loc"] if p not in ("function-after",)))
+    msg = e["msg"].removeprefix("Value error, ")
+    if e["type"] == "extra_forbidden":
+        msg = "unknown key"
+    elif e["type"] == "missing":
+        msg = "missing required key"
+    more = len(err.errors()) - 1
+    # Whole-case checks (loc empty) already name their field in the message.
+    line = msg if loc == "case" and e["type"] == "value_error" else f"{loc}: {msg}"
+    if more:
+        line += f" (and {more} more error{'s' if more > 1 else ''})"
+    return line.replace("\n", " ")
+
+
+def _set_dotted(data: dict, dotted: str, value: Any) -> None:
+    keys = dotted.split(".")
+    d = data
+    for k in keys[:-1]:
+        d = d.setdefault(k, {})
+    d[keys[-1]] = value
+
+
+def loads_case(text: str, base_dir: Path | None = None, overrides: dict[str, Any] | None = None,
+               source: str = "<string>") -> Case:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{source}: TOML syntax error: {exc}".replace("\n", " ")) from None
+    for k, v in (overrides or {}).items():
+        if v is not None:
+            _set_dotted(data, k, v)
+    try:
+        case = Case.model_validate(data)
+    except ValidationError as exc:
+        raise CaseError(f"{source}: {_one_line(exc)}") from None
+    paddle = case.geometry.paddle
+    if paddle is not None and paddle.file is not None:
+        path = paddle.file if paddle.file.is_absolute() else (base_dir or Path.cwd()) / paddle.file
+        paddle.file = path
+        from ..bodies.paddle import read_motion_file  # late import: case stays light
+
+        try:
+            read_motion_file(path)
+        except (OSError, ValueError) as exc:
+            raise CaseError(f"{source}: geometry.paddle.file: {exc}".replace("\n", " ")) from None
+    return case
+
+
+def load_case(path: str | Path, overrides: dict[str, Any] | None = None) -> Case:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise CaseError(f"{path}: cannot read case file: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise CaseError(f"{path}: case file is not UTF-8 text") from None
+    return loads_case(text, base_dir=path.parent, overrides=overrides, source=str(path))

@@ -1,0 +1,261 @@
+"""The case-file schema: one pydantic model per TOML table.
+
+The schema is the single source of defaults (docs/case-reference.md is generated from it).
+Tables are in pipeline order: fluid, resolution, geometry, time, solver, output.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationInfo, field_validator, model_validator
+
+# Strict scalars: pydantic's lax mode would turn dx = "0.01" or dx = true into a number, hiding a
+# typo in the case file. Strict floats still accept TOML integers (dx = 1 is fine).
+Real = Annotated[float, Strict()]
+Int = Annotated[int, Strict()]
+Bool = Annotated[bool, Strict()]
+Point = tuple[Real, Real]
+
+
+class _Strict(BaseModel):
+    # Unknown keys are errors: a misspelt key silently ignored is a wrong run.
+    # TOML allows inf and nan literals; no field of a case has a use for them.
+    model_config = ConfigDict(extra="forbid", validate_default=True, allow_inf_nan=False)
+
+
+def _segments_cross(p1, p2, q1, q2) -> bool:
+    """Proper or touching intersection of segments p1p2 and q1q2."""
+
+    def orient(a, b, c):
+        v = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        return 0 if abs(v) < 1e-14 else (1 if v > 0 else -1)
+
+    def on_seg(a, b, c):
+        return min(a[0], b[0]) - 1e-14 <= c[0] <= max(a[0], b[0]) + 1e-14 and min(
+            a[1], b[1]
+        ) - 1e-14 <= c[1] <= max(a[1], b[1]) + 1e-14
+
+    o1, o2 = orient(p1, p2, q1), orient(p1, p2, q2)
+    o3, o4 = orient(q1, q2, p1), orient(q1, q2, p2)
+    if o1 != o2 and o3 != o4:
+        return True
+    if o1 == 0 and on_seg(p1, p2, q1):
+        return True
+    if o2 == 0 and on_seg(p1, p2, q2):
+        return True
+    if o3 == 0 and on_seg(q1, q2, p1):
+        return True
+    if o4 == 0 and on_seg(q1, q2, p2):
+        return True
+    return False
+
+
+def _check_finite(points: list[Point]) -> None:
+    for p in points:
+        if not all(math.isfinite(c) for c in p):
+            raise ValueError(f"point {p} is not finite")
+
+
+class Fluid(_Strict):
+    density: Real = Field(1000.0, gt=0, description="rest density rho [kg/m^3]")
+    viscosity: Real = Field(
+        1.0e-3,
+        ge=0,
+        description="kinematic viscosity nu [m^2/s]; the paper's 1e-3, real water 1e-6",
+    )
+    gravity: Real = Field(9.81, ge=0, description="gravitational acceleration g [m/s^2], acting in -y")
+
+
+class Resolution(_Strict):
+    dx: Real = Field(0.01, gt=0, description="particle spacing [m]")
+    h_factor: Real = Field(1.2, gt=0.5, le=3.0, description="smoothing length h = h_factor * dx")
+    kernel: Literal["sinc5", "wendland_c2"] = Field(
+        "sinc5", description="smoothing kernel: the paper's harmonic sinc^5 (Eq. 11) or Wendland C2"
+    )
+
+
+class FluidRegion(_Strict):
+    polygon: list[Point] = Field(
+        ..., description="closed polygon [[x, y], ...] (last point = first) filled with water at rest"
+    )
+
+    @field_validator("polygon")
+    @classmethod
+    def _closed_simple(cls, pts: list[Point]) -> list[Point]:
+        _check_finite(pts)
+        if len(pts) < 4:
+            raise ValueError("a closed polygon needs at least 3 distinct points plus the closing point")
+        if tuple(pts[0]) != tuple(pts[-1]):
+            raise ValueError(f"polygon does not close: first point {tuple(pts[0])} != last point {tuple(pts[-1])}")
+        ring = pts[:-1]
+        n = len(ring)
+        # Crossing test first: a symmetric bow-tie has zero signed area, and "crosses itself"
+        # is the message that tells the user what is wrong.
+        for i in range(n):
+            for j in range(i + 1, n):
+                if j == i + 1 or (i == 0 and j == n - 1):
+                    continue  # adjacent edges share a vertex
+                if _segments_cross(ring[i], ring[(i + 1) % n], ring[j], ring[(j + 1) % n]):
+                    raise ValueError(f"polygon crosses itself (edges {i} and {j})")
+        area2 = sum(ring[i][0] * ring[(i + 1) % n][1] - ring[(i + 1) % n][0] * ring[i][1] for i in range(n))
+        if abs(area2) < 1e-14:
+            raise ValueError("polygon has zero area")
+        return pts
+
+
+class Wall(_Strict):
+    polyline: list[Point] = Field(..., description="fixed wall as an open or closed polyline [[x, y], ...]")
+    solid_side: Literal["left", "right"] = Field(
+        "right", description="side of the polyline (walking from first to last point) where the solid lies"
+    )
+    layers: Int | None = Field(
+        None, ge=1, le=10, description="wall particle layers; default: enough to fill the kernel support"
+    )
+
+    @field_validator("polyline")
+    @classmethod
+    def _enough_points(cls, pts: list[Point]) -> list[Point]:
+        _check_finite(pts)
+        if len(pts) < 2:
+            raise ValueError("a polyline needs at least 2 points")
+        for a, b in zip(pts[:-1], pts[1:]):
+            if a == b:
+                raise ValueError(f"polyline has a zero-length segment at {tuple(a)}")
+        return pts
+
+
+class Paddle(_Strict):
+    """A vertical piston wave maker whose face starts at x (fluid on its right)."""
+
+    x: Real = Field(0.0, description="x of the paddle face at t = 0 [m]")
+    bottom: Real = Field(0.0, description="y of the paddle's lower end [m]")
+    top: Real = Field(..., description="y of the paddle's upper end [m]")
+    layers: Int | None = Field(None, ge=1, le=10, description="particle layers; default fills the kernel support")
+    motion: Literal["sinusoidal", "file"] = Field(
+        "sinusoidal", description="'sinusoidal': the paper's x = S cos(wt - pi); 'file': a time series"
+    )
+    stroke: Real = Field(0.1, ge=0, description="S, the displacement amplitude of the sinusoidal motion [m]")
+    period: Real = Field(1.5, gt=0, description="period T of the sinusoidal motion [s]")
+    file: Path | None = Field(
+        None, description="CSV with columns t [s], displacement [m] (motion = 'file'); relative to the case file"
+    )
+
+    # Field validators (not a model validator) so the error's location is the offending key,
+    # e.g. geometry.paddle.top. Fields validate in declaration order, so info.data already
+    # holds bottom / motion; validate_default makes the file check run when file is omitted.
+    @field_validator("top")
+    @classmethod
+    def _top_above_bottom(cls, top: float, info: ValidationInfo) -> float:
+        bottom = info.data.get("bottom")
+        if bottom is not None and top <= bottom:
+            raise ValueError(f"top ({top}) must be above bottom ({bottom})")
+        return top
+
+    @field_validator("file")
+    @classmethod
+    def _file_for_file_motion(cls, file: Path | None, info: ValidationInfo) -> Path | None:
+        if info.data.get("motion") == "file" and file is None:
+            raise ValueError("motion = 'file' needs file = 'path.csv'")
+        return file
+
+
+class Geometry(_Strict):
+    fluid: list[FluidRegion] = Field(..., min_length=1, description="water regions")
+    wall: list[Wall] = Field(default_factory=list, description="fixed walls")
+    paddle: Paddle | None = Field(None, description="piston wave maker")
+
+
+class Time(_Strict):
+    end_time: Real = Field(..., gt=0, description="simulated end time [s]")
+    cfl: Real = Field(0.2, gt=0, le=1.0, description="advective limit dt <= cfl * h / u_max")
+    viscous_number: Real = Field(0.125, gt=0, le=1.0, description="viscous limit dt <= c * h^2 / nu_max")
+    force_number: Real = Field(0.25, gt=0, le=1.0, description="body-force limit dt <= c * sqrt(h / g)")
+    max_dt: Real = Field(2.0e-3, gt=0, description="cap on the adaptive time step [s]")
+    fixed_dt: Real | None = Field(None, gt=0, description="use this fixed step instead (the paper used 1e-5 s)")
+
+
+class Solver(_Strict):
+    pressure_solver: Literal["amg", "jacobi_cg", "jacobi"] = Field(
+        "amg",
+        description="'amg': assembled sparse PPE, CG preconditioned by pyamg; 'jacobi_cg': CG with "
+        "a Jacobi preconditioner; 'jacobi': the paper's point iteration (Eq. 20)",
+    )
+    tolerance: Real = Field(1.0e-6, gt=0, lt=1, description="relative residual tolerance of the pressure solve")
+    max_iterations: Int = Field(2000, ge=1, description="iteration cap of the pressure solve")
+    amg_rebuild_factor: Real = Field(
+        1.5, ge=1.0, description="rebuild the AMG hierarchy once iterations exceed this times the fresh count"
+    )
+    free_surface: Literal["divergence", "density"] = Field(
+        "divergence", description="free-surface test: div r < threshold (Eq. 38) or kernel density < threshold rho (Eq. 37)"
+    )
+    free_surface_threshold: Real | None = Field(
+        None, gt=0, description="default 1.5 for 'divergence', 0.9 for 'density'"
+    )
+    pressure_gradient: Literal["corrected", "difference", "symmetric"] = Field(
+        "corrected",
+        description="pressure gradient: 'symmetric' (Eq. 24), 'difference' sum V (p_j - p_i) grad W, "
+        "or 'corrected' (difference form with kernel-gradient correction)",
+    )
+    surface_viscosity: Bool = Field(True, description="extra free-surface viscosity of Eq. 39")
+    shifting: Bool = Field(True, description="Lind et al. (2012) particle shifting with free-surface correction")
+    shifting_law: Literal["velocity", "lind"] = Field(
+        "velocity",
+        description="'velocity': D = c h |u| dt (Skillen et al. 2013); 'lind': D = c h^2 (Lind et al. 2012)",
+    )
+    shifting_coefficient: Real | None = Field(
+        None, ge=0, description="c in the shifting law; default 2 for 'velocity', 0.5 for 'lind'"
+    )
+
+    @model_validator(mode="after")
+    def _threshold(self) -> "Solver":
+        if self.free_surface_threshold is None:
+            self.free_surface_threshold = 1.5 if self.free_surface == "divergence" else 0.9
+        if self.shifting_coefficient is None:
+            self.shifting_coefficient = 2.0 if self.shifting_law == "velocity" else 0.5
+        return self
+
+
+class Output(_Strict):
+    gauges: list[Real] = Field(default_factory=list, description="x of the wave gauges [m]")
+    pressure_probes: list[Point] = Field(default_factory=list, description="[x, y] of pressure probes [m]")
+    probe_interval: Real = Field(0.01, gt=0, description="sampling interval of gauges and probes [s]")
+    snapshot_interval: Real = Field(0.1, gt=0, description="interval of particle snapshots [s]")
+    snapshots: Bool = Field(True, description="write ParaView particle snapshots")
+
+
+class Case(_Strict):
+    name: str = Field("case", min_length=1, description="short name of the case")
+    description: str = Field("", description="free text")
+    fluid: Fluid = Field(default_factory=Fluid)
+    resolution: Resolution = Field(default_factory=Resolution)
+    geometry: Geometry
+    time: Time
+    solver: Solver = Field(default_factory=Solver)
+    output: Output = Field(default_factory=Output)
+
+    @model_validator(mode="after")
+    def _inside_domain(self) -> "Case":
+        xmin, xmax, ymin, ymax = self.domain_bounds()
+        for i, xg in enumerate(self.output.gauges):
+            if not (xmin <= xg <= xmax):
+                raise ValueError(f"output.gauges[{i}]: x = {xg} is outside the domain [{xmin}, {xmax}]")
+        for i, (xp, yp) in enumerate(self.output.pressure_probes):
+            if not (xmin <= xp <= xmax and ymin <= yp <= ymax):
+                raise ValueError(f"output.pressure_probes[{i}]: ({xp}, {yp}) is outside the domain")
+        return self
+
+    def domain_bounds(self) -> tuple[float, float, float, float]:
+        pts = [p for r in self.geometry.fluid for p in r.polygon]
+        pts += [p for w in self.geometry.wall for p in w.polyline]
+        if self.geometry.paddle is not None:
+            pd = self.geometry.paddle
+            pts += [(pd.x, pd.bottom), (pd.x, pd.top)]
+        xs = [p[0] for p in pts]
+        ys = [p[1] for p in pts]
+        return min(xs), max(xs), min(ys), max(ys)
+
+    @property
+    def h(self) -> float:
+        return self.resolution.h_factor * self.resolution.dx

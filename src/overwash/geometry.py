@@ -1,0 +1,149 @@
+"""From case geometry to particles: water on a lattice, walls and paddle as particle layers.
+
+- Water: lattice points ((i + 1/2) dx, (j + 1/2) dx) inside each fluid polygon and at least
+  dx/2 from every wall and from the paddle face, at rest with hydrostatic pressure below the
+  region's highest point (its still-water level).
+- Fixed walls: each polyline segment is offset to its solid side in `layers` rows at
+  (k + 1/2) dx, sampled at about dx along the segment and extended past its ends to close
+  corners; points whose distance to the polyline is not in [dx/2, layers dx] or that lie on the
+  fluid side are dropped, and near-duplicates (closer than 0.6 dx) at corners are merged.
+- Paddle: a vertical plate of `layers` columns behind its face.
+Default layers fill the kernel support: ceil(2h / dx).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.path import Path as MplPath
+from scipy.spatial import cKDTree
+
+from .case.schema import Case
+from .particles import FLUID, PADDLE, WALL, Particles
+
+
+def default_layers(case: Case) -> int:
+    return int(math.ceil(2.0 * case.h / case.resolution.dx - 1e-9))
+
+
+def _segment_distance_and_side(points: np.ndarray, a: np.ndarray, b: np.ndarray):
+    ab = b - a
+    L2 = float(ab @ ab)
+    ap = points - a
+    t = np.clip(ap @ ab / L2, 0.0, 1.0)
+    closest = a + t[:, None] * ab
+    dist = np.linalg.norm(points - closest, axis=1)
+    cross = ab[0] * ap[:, 1] - ab[1] * ap[:, 0]  # > 0: left of a->b
+    return dist, cross / math.sqrt(L2)
+
+
+def polyline_distance_side(points: np.ndarray, polyline: np.ndarray):
+    """Distance to a polyline and the signed side (> 0 left) of the nearest segment."""
+    best = np.full(len(points), np.inf)
+    side = np.zeros(len(points))
+    for a, b in zip(polyline[:-1], polyline[1:]):
+        d, s = _segment_distance_and_side(points, a, b)
+        # at a shared vertex both segments are equally near: take the one that is clearer
+        closer = (d < best - 1e-12) | ((np.abs(d - best) <= 1e-12) & (np.abs(s) > np.abs(side)))
+        best = np.where(closer, d, best)
+        side = np.where(closer, s, side)
+    return best, side
+
+
+def wall_points(polyline, solid_side: str, layers: int, dx: float) -> np.ndarray:
+    poly = np.asarray(polyline, dtype=float)
+    sign = -1.0 if solid_side == "right" else 1.0
+    pts = []
+    for a, b in zip(poly[:-1], poly[1:]):
+        ab = b - a
+        L = float(np.linalg.norm(ab))
+        t_hat = ab / L
+        n_left = np.array([-t_hat[1], t_hat[0]])
+        ext = layers * dx
+        n_seg = max(1, int(round((L + 2 * ext) / dx)))
+        s = -ext + (np.arange(n_seg) + 0.5) * (L + 2 * ext) / n_seg
+        for k in range(layers):
+            off = sign * (k + 0.5) * dx * n_left
+            pts.append(a + s[:, None] * t_hat + off)
+    pts = np.concatenate(pts)
+    dist, side = polyline_distance_side(pts, poly)
+    on_solid = side * sign > 0
+    keep = on_solid & (dist >= 0.5 * dx * (1 - 1e-6)) & (dist <= layers * dx * (1 + 1e-6))
+    return _merge_close(pts[keep], 0.6 * dx)
+
+
+def _merge_close(pts: np.ndarray, radius: float) -> np.ndarray:
+    if len(pts) == 0:
+        return pts
+    tree = cKDTree(pts)
+    pairs = tree.query_pairs(radius, output_type="ndarray")
+    drop = np.zeros(len(pts), dtype=bool)
+    for i, j in pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]:
+        if not drop[i] and not drop[j]:
+            drop[j] = True
+    return pts[~drop]
+
+
+def paddle_points(case: Case, layers: int) -> np.ndarray:
+    pd = case.geometry.paddle
+    dx = case.resolution.dx
+    ny = max(1, int(round((pd.top - pd.bottom) / dx)))
+    ys = pd.bottom + (np.arange(ny) + 0.5) * (pd.top - pd.bottom) / ny
+    cols = [np.column_stack([np.full(ny, pd.x - (k + 0.5) * dx), ys]) for k in range(layers)]
+    return np.concatenate(cols)
+
+
+def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice points of all fluid regions, and the still-water level of each point."""
+    dx = case.resolution.dx
+    out, levels = [], []
+    for region in case.geometry.fluid:
+        poly = np.asarray(region.polygon, dtype=float)
+        x0, y0 = poly.min(axis=0)
+        x1, y1 = poly.max(axis=0)
+        i0, i1 = math.floor(x0 / dx), math.ceil(x1 / dx)
+        j0, j1 = math.floor(y0 / dx), math.ceil(y1 / dx)
+        gx, gy = np.meshgrid((np.arange(i0, i1) + 0.5) * dx, (np.arange(j0, j1) + 0.5) * dx)
+        pts = np.column_stack([gx.ravel(), gy.ravel()])
+        inside = MplPath(poly).contains_points(pts)
+        pts = pts[inside]
+        out.append(pts)
+        levels.append(np.full(len(pts), y1))
+    pts = np.concatenate(out)
+    lev = np.concatenate(levels)
+    # overlapping regions: keep one particle per lattice site
+    _, unique = np.unique(np.floor(pts / dx).astype(np.int64), axis=0, return_index=True)
+    unique.sort()
+    pts, lev = pts[unique], lev[unique]
+    keep = np.ones(len(pts), dtype=bool)
+    for wall in case.geometry.wall:
+        d, _ = polyline_distance_side(pts, np.asarray(wall.polyline, dtype=float))
+        keep &= d >= 0.5 * dx * (1 - 1e-6)
+    pd = case.geometry.paddle
+    if pd is not None:
+        in_span = (pts[:, 1] >= pd.bottom - 0.5 * dx) & (pts[:, 1] <= pd.top + 0.5 * dx)
+        keep &= ~(in_span & (pts[:, 0] < pd.x + 0.5 * dx * (1 - 1e-6)))
+    return pts[keep], lev[keep]
+
+
+def build_particles(case: Case) -> Particles:
+    dx = case.resolution.dx
+    rho0 = case.fluid.density
+    g = case.fluid.gravity
+    fluid, level = fluid_points(case)
+    walls = [wall_points(w.polyline, w.solid_side, w.layers or default_layers(case), dx)
+             for w in case.geometry.wall]
+    wall = _merge_close(np.concatenate(walls), 0.6 * dx) if walls else np.zeros((0, 2))
+    paddle = (paddle_points(case, case.geometry.paddle.layers or default_layers(case))
+              if case.geometry.paddle is not None else np.zeros((0, 2)))
+    if len(paddle) and len(wall):
+        # a wall particle under the paddle's sweep would sit inside the moving plate
+        d = np.abs(wall[:, 0] - case.geometry.paddle.x)
+        wall = wall[~((d < 0.5 * dx) & (wall[:, 1] > case.geometry.paddle.bottom))]
+    pos = np.concatenate([fluid, wall, paddle])
+    kind = np.concatenate([np.full(len(fluid), FLUID), np.full(len(wall), WALL),
+                           np.full(len(paddle), PADDLE)]).astype(np.int8)
+    pressure = np.zeros(len(pos))
+    pressure[: len(fluid)] = rho0 * g * np.maximum(level - fluid[:, 1], 0.0)
+    return Particles(pos=np.ascontiguousarray(pos), vel=np.zeros_like(pos), pressure=pressure,
+                     kind=kind, n_fluid=len(fluid), dx=dx, rho0=rho0)

@@ -1,0 +1,1 @@
+"""The ISPH step: predictor, free surface, pressure Poisson solve, corrector, shifting."""

@@ -1,0 +1,67 @@
+"""Corrector (Eqs. 22-24): u^{n+1} = u* - dt grad p / rho*, r^{n+1} = r^n + dt (u^n + u^{n+1}) / 2."""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from ..kernels import kernel_dwdr
+from .pairs import mirrored_wall_pressure, pressure_difference_pair, pressure_gradient_pair
+
+
+@njit(parallel=True, cache=True)
+def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, h, kernel_id, mass,
+                          rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
+    """-(1/rho) grad p at r*, walls showing their mirrored pressure.
+
+    gradient_form 0: Eq. 24, symmetric; 1: difference form sum V (p_j - p_i) grad W / rho;
+    2: the difference form with the kernel-gradient correction (exact for linear p, also at
+    the free surface, where the truncated support otherwise underestimates grad p).
+    """
+    for i in prange(n_fluid):
+        ax = 0.0
+        ay = 0.0
+        p_i = pressure[i]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j == i:
+                continue
+            rx = pos_star[i, 0] - pos_star[j, 0]
+            ry = pos_star[i, 1] - pos_star[j, 1]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r <= 0.0:
+                continue
+            dwdr = kernel_dwdr(r, h, kernel_id)
+            if j < n_fluid:
+                p_j = pressure[j]
+                rho_j = rho_star[j]
+            else:
+                p_j = mirrored_wall_pressure(p_i, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
+                                             -rx, -ry)
+                rho_j = rho0
+            if gradient_form == 0:
+                fx, fy = pressure_gradient_pair(mass, p_i, p_j, rho_star[i], rho_j, dwdr * rx / r,
+                                                dwdr * ry / r)
+            else:
+                fx, fy = pressure_difference_pair(mass / rho0, p_i, p_j, rho_star[i],
+                                                  dwdr * rx / r, dwdr * ry / r)
+            ax -= fx
+            ay -= fy
+        if gradient_form == 2:
+            cx = correction[i, 0] * ax + correction[i, 2] * ay
+            cy = correction[i, 1] * ax + correction[i, 3] * ay
+            ax = cx
+            ay = cy
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+
+
+@njit(parallel=True, cache=True)
+def correct(pos, vel, vel_star, acc, n_fluid, dt):
+    for i in prange(n_fluid):
+        ux = vel_star[i, 0] + dt * acc[i, 0]
+        uy = vel_star[i, 1] + dt * acc[i, 1]
+        pos[i, 0] += 0.5 * dt * (vel[i, 0] + ux)
+        pos[i, 1] += 0.5 * dt * (vel[i, 1] + uy)
+        vel[i, 0] = ux
+        vel[i, 1] = uy

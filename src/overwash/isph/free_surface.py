@@ -1,0 +1,73 @@
+"""Intermediate density, velocity divergence and free-surface detection at r* (Eqs. 17, 37, 38).
+
+One pass gives, for each fluid particle: div u* (the PPE source), rho* = rho0 (1 - dt div u*)
+(Eq. 17 integrated over the step from rho0), div r (Eq. 38, about 2 inside the fluid in 2D),
+the kernel density sum (Eq. 37) and the unnormalised inward normal sum_j V_j grad W_ij.
+Boundary particles count as neighbours, so water against a wall is not taken for surface.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from ..kernels import kernel_dwdr, kernel_w
+from .pairs import divergence_pair
+
+DIVERGENCE = 0
+DENSITY = 1
+
+
+@njit(parallel=True, cache=True)
+def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion,
+                 threshold, div_u, rho_star, div_r, normal, surface, correction):
+    for i in prange(n_fluid):
+        d = 0.0
+        dr = 0.0
+        wsum = 0.0
+        nx = 0.0
+        ny = 0.0
+        mxx = 0.0
+        mxy = 0.0
+        myx = 0.0
+        myy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r = math.sqrt(rx * rx + ry * ry)
+            wsum += kernel_w(r, h, kernel_id)
+            if r <= 0.0:
+                continue
+            dwdr = kernel_dwdr(r, h, kernel_id)
+            dwx = dwdr * rx / r
+            dwy = dwdr * ry / r
+            d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dwx, dwy)
+            dr -= vol * r * dwdr
+            nx += vol * dwx
+            ny += vol * dwy
+            # M = sum_j V_j r_ji (x) grad W_ij; its inverse makes the gradient exact for linear fields
+            mxx -= vol * rx * dwx
+            mxy -= vol * rx * dwy
+            myx -= vol * ry * dwx
+            myy -= vol * ry * dwy
+        div_u[i] = d
+        det = mxx * myy - mxy * myx
+        if abs(det) > 0.25:  # well-conditioned (det = 1 for full support); else fall back to I
+            correction[i, 0] = myy / det
+            correction[i, 1] = -myx / det
+            correction[i, 2] = -mxy / det
+            correction[i, 3] = mxx / det
+        else:
+            correction[i, 0] = 1.0
+            correction[i, 1] = 0.0
+            correction[i, 2] = 0.0
+            correction[i, 3] = 1.0
+        rho_star[i] = rho0 * (1.0 - dt * d)
+        div_r[i] = dr
+        normal[i, 0] = nx
+        normal[i, 1] = ny
+        if criterion == DIVERGENCE:
+            surface[i] = 1 if dr < threshold else 0
+        else:
+            surface[i] = 1 if wsum * vol < threshold else 0

@@ -1,0 +1,234 @@
+"""The pressure Poisson equation (Eqs. 18-21) and its solvers.
+
+Assembly: one row per fluid particle. A free-surface particle gets the identity row (p = 0,
+Dirichlet, exact). An inner particle i gets, with c_ij from Eq. 21 (c_ij <= 0),
+
+    -sum_{j fluid} c_ij p_i + sum_{j inner fluid} c_ij p_j = K_i - div u*_i / dt,
+
+where surface neighbours drop out (p_j = 0) and wall neighbours enter only the right-hand side
+K_i through the mirrored wall pressure (pairs.mirrored_wall_pressure), a Neumann condition. The
+matrix is therefore symmetric with positive diagonal (an M-matrix), which CG and algebraic
+multigrid handle well. Note: the paper's Eqs. 18-19 omit 1/dt on the source; it is restored
+here (dimensional consistency, and Eq. 22 then carries dt).
+
+Solvers:
+- "amg": CG preconditioned by a pyamg smoothed-aggregation V-cycle; the hierarchy is kept
+  across steps (the system size is fixed, the operator changes slowly) and rebuilt once the
+  iteration count exceeds `rebuild_factor` times the count seen right after a rebuild.
+- "jacobi_cg": CG with a diagonal preconditioner.
+- "jacobi": the paper's point iteration (Eq. 20), warm-started, to the same tolerance.
+All start from the last pressure.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numba import njit, prange
+
+from ..kernels import kernel_dwdr
+from .pairs import mirrored_wall_pressure, ppe_coefficient
+
+
+@njit(parallel=True, cache=True)
+def _row_counts(n_fluid, offsets, indices, surface, counts):
+    for i in prange(n_fluid):
+        if surface[i] == 1:
+            counts[i] = 1
+            continue
+        k = 1
+        for s in range(offsets[i], offsets[i + 1]):
+            j = indices[s]
+            if j != i and j < n_fluid and surface[j] == 0:
+                k += 1
+        counts[i] = k
+
+
+@njit(parallel=True, cache=True)
+def _fill_rows(pos, n_fluid, offsets, indices, surface, rho_star, rho0, mass, h, kernel_id,
+               gx, gy, wall_acc, div_u, dt, indptr, cols, vals, rhs):
+    eps2 = (1e-3 * h) ** 2
+    for i in prange(n_fluid):
+        start = indptr[i]
+        if surface[i] == 1:
+            cols[start] = i
+            vals[start] = 1.0
+            rhs[i] = 0.0
+            continue
+        diag = 0.0
+        known = 0.0
+        k = start + 1
+        for s in range(offsets[i], offsets[i + 1]):
+            j = indices[s]
+            if j == i:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            r = math.sqrt(r2)
+            if r <= 0.0:
+                continue
+            F = r * kernel_dwdr(r, h, kernel_id)
+            if j < n_fluid:
+                c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
+                diag -= c
+                if surface[j] == 0:
+                    cols[k] = j
+                    vals[k] = c
+                    k += 1
+            else:
+                c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
+                # p_i - p_w with p_w mirrored from p_i: only the hydrostatic part remains
+                dp = -mirrored_wall_pressure(0.0, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
+                                             -rx, -ry)
+                known += c * dp
+        cols[start] = i
+        if diag <= 0.0:
+            # an inner particle without fluid neighbours would give a zero row: pin p = 0
+            vals[start] = 1.0
+            rhs[i] = 0.0
+            for a in range(start + 1, k):
+                vals[a] = 0.0
+        else:
+            vals[start] = diag
+            rhs[i] = known - div_u[i] / dt
+        # sort the row by column so that the CSR matrix is canonical (pyamg expects it)
+        for a in range(start + 1, k):
+            cj = cols[a]
+            cv = vals[a]
+            b = a - 1
+            while b >= start and cols[b] > cj:
+                cols[b + 1] = cols[b]
+                vals[b + 1] = vals[b]
+                b -= 1
+            cols[b + 1] = cj
+            vals[b + 1] = cv
+
+
+def assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
+             div_u, dt):
+    counts = np.empty(n_fluid, dtype=np.int64)
+    _row_counts(n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
+    indptr = np.empty(n_fluid + 1, dtype=np.int64)
+    indptr[0] = 0
+    np.cumsum(counts, out=indptr[1:])
+    nnz = int(indptr[-1])
+    cols = np.empty(nnz, dtype=np.int32)
+    vals = np.empty(nnz)
+    rhs = np.empty(n_fluid)
+    _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, rho_star, rho0, mass, h,
+               kernel_id, g[0], g[1], wall_acc, div_u, dt, indptr, cols, vals, rhs)
+    A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
+                      shape=(n_fluid, n_fluid))
+    A.has_sorted_indices = True
+    return A, rhs
+
+
+@njit(parallel=True, cache=True)
+def _jacobi_sweep(indptr, cols, vals, rhs, p, p_new):
+    n = len(rhs)
+    for i in prange(n):
+        diag = 0.0
+        s = rhs[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            j = cols[k]
+            if j == i:
+                diag = vals[k]
+            else:
+                s -= vals[k] * p[j]
+        p_new[i] = s / diag
+
+
+class PressureSolveError(RuntimeError):
+    """The pressure solve did not converge."""
+
+
+@dataclass
+class SolveInfo:
+    iterations: int
+    residual: float
+    rebuilt: bool
+
+
+class PressureSolver:
+    def __init__(self, method: str = "amg", tolerance: float = 1e-6, max_iterations: int = 2000,
+                 rebuild_factor: float = 1.5):
+        if method not in ("amg", "jacobi_cg", "jacobi"):
+            raise ValueError(f"unknown pressure solver {method!r}")
+        self.method = method
+        self.tolerance = tolerance
+        self.max_iterations = max_iterations
+        self.rebuild_factor = rebuild_factor
+        self._ml = None
+        self._fresh_iterations = None
+        self.setups = 0
+
+    def _hierarchy(self, A):
+        import pyamg
+
+        self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+        self.setups += 1
+
+    def _cg(self, A, b, x0, M):
+        it = [0]
+
+        def count(_):
+            it[0] += 1
+
+        bnorm = np.linalg.norm(b)
+        if bnorm == 0.0:
+            return np.zeros_like(b), 0, 0.0
+        x, info = spla.cg(A, b, x0=x0, rtol=self.tolerance, atol=0.0, maxiter=self.max_iterations,
+                          M=M, callback=count)
+        res = np.linalg.norm(b - A @ x) / bnorm
+        return x, it[0], res
+
+    def solve(self, A, b, x0) -> tuple[np.ndarray, SolveInfo]:
+        rebuilt = False
+        if self.method == "amg":
+            if self._ml is None or self._ml.levels[0].A.shape != A.shape:
+                self._hierarchy(A)
+                rebuilt = True
+            x, it, res = self._cg(A, b, x0, self._ml.aspreconditioner(cycle="V"))
+            stale = (self._fresh_iterations is not None
+                     and it > self.rebuild_factor * max(self._fresh_iterations, 2))
+            if not rebuilt and (stale or res > self.tolerance * 10):
+                self._hierarchy(A)
+                rebuilt = True
+                x, it2, res = self._cg(A, b, x, self._ml.aspreconditioner(cycle="V"))
+                it += it2
+                self._fresh_iterations = it2
+            elif rebuilt:
+                self._fresh_iterations = it
+        elif self.method == "jacobi_cg":
+            d = A.diagonal()
+            M = sp.diags(1.0 / d)
+            x, it, res = self._cg(A, b, x0, M)
+        else:
+            x, it, res = self._jacobi(A, b, x0)
+        if not np.isfinite(res) or res > self.tolerance * 10:
+            raise PressureSolveError(
+                f"pressure solve ({self.method}) stopped at relative residual {res:.3e} after "
+                f"{it} iterations (tolerance {self.tolerance:g})")
+        return x, SolveInfo(it, res, rebuilt)
+
+    def _jacobi(self, A, b, x0):
+        bnorm = np.linalg.norm(b)
+        if bnorm == 0.0:
+            return np.zeros_like(b), 0, 0.0
+        p = x0.copy()
+        p_new = np.empty_like(p)
+        res = np.inf
+        it = 0
+        while it < self.max_iterations:
+            _jacobi_sweep(A.indptr, A.indices, A.data, b, p, p_new)
+            p, p_new = p_new, p
+            it += 1
+            if it % 10 == 0 or it == self.max_iterations:
+                res = np.linalg.norm(b - A @ p) / bnorm
+                if res <= self.tolerance:
+                    break
+        return p, it, res

@@ -1,0 +1,61 @@
+"""Predictor (Eqs. 14-16, 39): u* = u^n + dt (nu lap u^n + g), r* = r^n + dt u*."""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from ..kernels import kernel_dwdr
+from .pairs import divergence_pair, surface_viscosity, viscous_pair
+
+
+@njit(parallel=True, cache=True)
+def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
+                        u_max, use_surface_viscosity, nu_eff, div_u):
+    """nu_i = nu, plus Eq. 39 on free-surface particles (needs div u^n, computed here)."""
+    for i in prange(n_fluid):
+        d = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r <= 0.0:
+                continue
+            dw = kernel_dwdr(r, h, kernel_id) / r
+            d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
+        div_u[i] = d
+        extra = 0.0
+        if use_surface_viscosity and surface[i] == 1:
+            speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+            extra = surface_viscosity(dx, speed, d, u_max)
+        nu_eff[i] = nu + extra
+
+
+@njit(parallel=True, cache=True)
+def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
+            vel_star, pos_star):
+    eps2 = (1e-3 * h) ** 2
+    for i in prange(n_fluid):
+        ax = 0.0
+        ay = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j == i:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            r = math.sqrt(r2)
+            if r <= 0.0:
+                continue
+            F = r * kernel_dwdr(r, h, kernel_id)
+            nu_j = nu_eff[j] if j < n_fluid else nu
+            vx, vy = viscous_pair(vol, nu_eff[i], nu_j, r2, eps2, F, vel[i, 0] - vel[j, 0],
+                                  vel[i, 1] - vel[j, 1])
+            ax += vx
+            ay += vy
+        vel_star[i, 0] = vel[i, 0] + dt * (ax + gx)
+        vel_star[i, 1] = vel[i, 1] + dt * (ay + gy)
+        pos_star[i, 0] = pos[i, 0] + dt * vel_star[i, 0]
+        pos_star[i, 1] = pos[i, 1] + dt * vel_star[i, 1]

@@ -1,0 +1,70 @@
+"""Particle shifting (Lind et al. 2012, J. Comput. Phys. 231:1499).
+
+dr_i = -D grad C_i with D = coefficient * h^2 (law "lind"), or D = coefficient * h |u_i| dt
+(law "velocity", Skillen et al. 2013, which vanishes in water at rest), and the anti-clumping form
+grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad W_ij, R = 0.2, n = 4. Near the free surface
+(div r < 1.7, or flagged) only the tangential part is kept, so the surface does not lose
+volume; isolated splash particles (div r < 1) are not shifted; |dr| <= 0.2 dx. Boundary
+particles are neighbours (so water is pushed off walls) but are never shifted.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from ..kernels import kernel_dwdr, kernel_w
+
+R_ANTICLUMP = 0.2
+N_ANTICLUMP = 4
+SURFACE_BAND = 1.7
+MAX_SHIFT = 0.2  # in units of dx
+LIND = 0  # D = coefficient h^2 (Lind et al. 2012)
+VELOCITY = 1  # D = coefficient h |u_i| dt (Skillen et al. 2013; DualSPHysics, coefficient 2)
+SHIFTING_LAWS = {"lind": LIND, "velocity": VELOCITY}
+
+
+@njit(parallel=True, cache=True)
+def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
+          div_r, surface, normal, shift_out):
+    w_dx = kernel_w(dx, h, kernel_id)
+    for i in prange(n_fluid):
+        if law == LIND:
+            D = coefficient * h * h
+        else:
+            D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        shift_out[i, 0] = 0.0
+        shift_out[i, 1] = 0.0
+        if div_r[i] < 1.0:
+            continue
+        gx = 0.0
+        gy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r <= 0.0:
+                continue
+            f = 1.0 + R_ANTICLUMP * (kernel_w(r, h, kernel_id) / w_dx) ** N_ANTICLUMP
+            dwdr = kernel_dwdr(r, h, kernel_id)
+            gx += vol * f * dwdr * rx / r
+            gy += vol * f * dwdr * ry / r
+        sx = -D * gx
+        sy = -D * gy
+        if surface[i] == 1 or div_r[i] < SURFACE_BAND:
+            nn = math.sqrt(normal[i, 0] ** 2 + normal[i, 1] ** 2)
+            if nn > 0.0:
+                nx = normal[i, 0] / nn
+                ny = normal[i, 1] / nn
+                sn = sx * nx + sy * ny
+                sx -= sn * nx
+                sy -= sn * ny
+        mag = math.sqrt(sx * sx + sy * sy)
+        cap = MAX_SHIFT * dx
+        if mag > cap:
+            sx *= cap / mag
+            sy *= cap / mag
+        shift_out[i, 0] = sx
+        shift_out[i, 1] = sy
+        # positions are updated by the caller after all shifts are known (no race)

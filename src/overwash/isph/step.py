@@ -1,0 +1,166 @@
+"""One ISPH time step, in the order of Section 3.1 of the paper.
+
+    neighbours(r^n, with a skin) -> effective viscosity (Eq. 39) -> predictor (Eqs. 14-16)
+    -> boundaries to t^{n+1} -> div u*, rho*, free surface at r* (Eqs. 17, 38)
+    -> PPE assemble + solve (Eqs. 19-21) -> corrector (Eqs. 22-24) -> shifting (optional)
+
+One neighbour list serves the whole step: its radius is 2h plus a skin that covers the largest
+relative displacement of two particles within the step (2 u_max dt), so pairs that come within
+2h at r* are all present.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..bodies.paddle import PaddleMotion
+from ..case.schema import Case
+from ..kernels import KERNEL_IDS, SUPPORT
+from ..neighbours import CellGrid
+from ..particles import PADDLE, Particles
+from .corrector import correct, pressure_acceleration
+from .free_surface import DENSITY, DIVERGENCE, surface_pass
+from .ppe import PressureSolver, assemble
+from .predictor import effective_viscosity, predict
+from .shifting import SHIFTING_LAWS, shift
+from .timestep import stable_dt
+
+MAX_SKIN = 0.5  # in units of h
+GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
+
+
+@dataclass
+class StepStats:
+    dt: float = 0.0
+    dt_limit: str = ""
+    iterations: int = 0
+    residual: float = 0.0
+    rebuilt: bool = False
+    n_pairs: int = 0
+    timings: dict = field(default_factory=dict)
+
+
+def _max_paddle_speed(paddle, end_time: float) -> float:
+    """Largest paddle speed over the run: the CFL limit must see the paddle from the start."""
+    if paddle is None:
+        return 0.0
+    ts = np.linspace(0.0, end_time, 4001)
+    return float(max(abs(paddle.velocity(float(t))) for t in ts))
+
+
+class ISPHStep:
+    def __init__(self, case: Case, particles: Particles, paddle: PaddleMotion | None = None):
+        self.case = case
+        self.p = particles
+        self.h = case.h
+        self.kernel_id = KERNEL_IDS[case.resolution.kernel]
+        self.g = np.array([0.0, -case.fluid.gravity])
+        self.nu = case.fluid.viscosity
+        self.paddle = paddle
+        self.paddle_idx = np.nonzero(particles.kind == PADDLE)[0]
+        s = case.solver
+        self.solver = PressureSolver(s.pressure_solver, s.tolerance, s.max_iterations,
+                                     s.amg_rebuild_factor)
+        xmin, xmax, ymin, ymax = case.domain_bounds()
+        pad = 4 * self.h
+        self.grid = CellGrid((xmin - pad, xmax + pad, ymin - pad, ymax + 2.0 + pad),
+                             (SUPPORT + MAX_SKIN) * self.h, particles.n)
+        n, nf = particles.n, particles.n_fluid
+        self.vel_star = np.zeros((n, 2))
+        self.pos_star = np.zeros((n, 2))
+        self.acc = np.zeros((nf, 2))
+        self.div_u = np.zeros(n)
+        self.nu_eff = np.full(n, self.nu)
+        self.rho_star = np.full(n, particles.rho0)
+        self.normal = np.zeros((n, 2))
+        self.shift = np.zeros((nf, 2))
+        self.correction = np.zeros((n, 4))
+        self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
+        self.u_max = 0.0
+        self.stats = StepStats()
+        self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
+        self._set_boundaries(0.0, particles.pos, particles.vel)
+
+    # -- boundaries -------------------------------------------------------------------------
+    def _set_boundaries(self, t, pos, vel):
+        if self.paddle is None or len(self.paddle_idx) == 0:
+            return
+        face = self.paddle.face_x(t)
+        if not hasattr(self, "_paddle_offset"):
+            self._paddle_offset = self.p.pos[self.paddle_idx, 0] - face
+        pos[self.paddle_idx, 0] = face + self._paddle_offset
+        vel[self.paddle_idx, 0] = self.paddle.velocity(t)
+        vel[self.paddle_idx, 1] = 0.0
+        self.p.wall_acc[self.paddle_idx, 0] = self.paddle.acceleration(t)
+
+    # -- time step --------------------------------------------------------------------------
+    def stable_dt(self) -> tuple[float, str]:
+        t = self.case.time
+        if t.fixed_dt is not None:
+            return t.fixed_dt, "fixed"
+        nf = self.p.n_fluid
+        u = np.sqrt((self.p.vel[:nf] ** 2).sum(axis=1)).max(initial=0.0)
+        u = max(u, self._paddle_speed_max)
+        nu_max = max(self.nu, float(self.nu_eff[:nf].max(initial=0.0)))
+        return stable_dt(self.h, u, nu_max, self.case.fluid.gravity, t.cfl, t.viscous_number,
+                         t.force_number, t.max_dt)
+
+    # -- the step ---------------------------------------------------------------------------
+    def advance(self, t: float, dt: float) -> StepStats:
+        p, nf, h, kid = self.p, self.p.n_fluid, self.h, self.kernel_id
+        s = self.case.solver
+        vol, mass, rho0 = p.volume, p.mass, p.rho0
+        tm = {}
+        t0 = time.perf_counter()
+        speed = np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max(initial=0.0)
+        self.u_max = max(speed, self._paddle_speed_max)
+        skin = min(MAX_SKIN * h, 2.0 * (self.u_max + abs(self.g[1]) * dt) * dt + 0.05 * h)
+        nbrs = self.grid.build(p.pos, SUPPORT * h + skin)
+        tm["neighbours"] = time.perf_counter() - t0
+
+        t1 = time.perf_counter()
+        effective_viscosity(p.pos, p.vel, p.surface, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
+                            self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff, self.div_u)
+        self.pos_star[:] = p.pos
+        self.vel_star[:] = p.vel
+        predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
+                self.g[0], self.g[1], dt, self.vel_star, self.pos_star)
+        self._set_boundaries(t + dt, self.pos_star, self.vel_star)
+        # Walls show the fluid the intermediate velocity that their mirrored (hydrostatic in the
+        # wall frame) pressure will correct back to the wall velocity, so that water at rest on
+        # a wall is a discrete solution and only relative motion creates a divergence.
+        self.vel_star[nf:] += dt * (self.g - p.wall_acc[nf:])
+        criterion = DIVERGENCE if s.free_surface == "divergence" else DENSITY
+        surface_pass(self.pos_star, self.vel_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
+                     rho0, dt, criterion, s.free_surface_threshold, self.div_u, self.rho_star,
+                     p.div_r, self.normal, p.surface, self.correction)
+        tm["predictor"] = time.perf_counter() - t1
+
+        t2 = time.perf_counter()
+        A, b = assemble(self.pos_star, nf, nbrs, p.surface, self.rho_star, rho0, mass, h, kid,
+                        self.g, p.wall_acc, self.div_u, dt)
+        tm["assemble"] = time.perf_counter() - t2
+        t3 = time.perf_counter()
+        x0 = np.where(p.surface[:nf] == 1, 0.0, p.pressure[:nf])
+        pres, info = self.solver.solve(A, b, x0)
+        p.pressure[:nf] = pres
+        tm["pressure_solve"] = time.perf_counter() - t3
+
+        t4 = time.perf_counter()
+        pressure_acceleration(self.pos_star, p.pressure, nf, nbrs.offsets, nbrs.indices, h, kid,
+                              mass, self.rho_star, rho0, self.g[0], self.g[1], p.wall_acc,
+                              self.gradient_form, self.correction, self.acc)
+        correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
+        self._set_boundaries(t + dt, p.pos, p.vel)
+        if s.shifting:
+            shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
+                  SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
+                  self.normal, self.shift)
+            p.pos[:nf] += self.shift
+        tm["corrector"] = time.perf_counter() - t4
+        tm["total"] = time.perf_counter() - t0
+        self.stats = StepStats(dt=dt, iterations=info.iterations, residual=info.residual,
+                               rebuilt=info.rebuilt, n_pairs=nbrs.n_pairs, timings=tm)
+        return self.stats

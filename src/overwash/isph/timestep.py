@@ -1,0 +1,18 @@
+"""Adaptive time step: advective CFL, viscous and body-force limits, capped (Section 4, ERRATA)."""
+from __future__ import annotations
+
+import math
+
+
+def stable_dt(h: float, u_max: float, nu_max: float, g: float, cfl: float, viscous_number: float,
+              force_number: float, max_dt: float) -> tuple[float, str]:
+    """The smallest of the limits, and which one it was (for the log)."""
+    limits = {"max_dt": max_dt}
+    if u_max > 0:
+        limits["cfl"] = cfl * h / u_max
+    if nu_max > 0:
+        limits["viscous"] = viscous_number * h * h / nu_max
+    if g > 0:
+        limits["force"] = force_number * math.sqrt(h / g)
+    name = min(limits, key=limits.get)
+    return limits[name], name

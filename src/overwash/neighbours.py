@@ -1,0 +1,138 @@
+"""Cell-list neighbour search, O(N), in Numba.
+
+Particles are binned into square cells of side >= the search radius; a counting sort gives each
+cell's contiguous range, and every particle scans the 3x3 block of cells around it. The result
+is a CSR list (offsets, indices) of all pairs closer than `radius`, the particle itself included.
+Cell coordinates are clamped to the grid, so a particle far outside the domain lands in an edge
+cell and is still handled correctly (distances are always checked), just more slowly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def _bin(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of, order, cell_start):
+    n = pos.shape[0]
+    ncell = ncx * ncy
+    counts = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(n):
+        cx = int((pos[i, 0] - xmin) * inv_cell)
+        cy = int((pos[i, 1] - ymin) * inv_cell)
+        cx = min(max(cx, 0), ncx - 1)
+        cy = min(max(cy, 0), ncy - 1)
+        c = cy * ncx + cx
+        cell_of[i] = c
+        counts[c + 1] += 1
+    for c in range(ncell):
+        counts[c + 1] += counts[c]
+    for c in range(ncell + 1):
+        cell_start[c] = counts[c]
+    for i in range(n):
+        c = cell_of[i]
+        order[counts[c]] = i
+        counts[c] += 1
+
+
+@njit(parallel=True, cache=True)
+def _count(pos, radius2, ncx, ncy, cell_of, order, cell_start, counts):
+    n = pos.shape[0]
+    for i in prange(n):
+        c = cell_of[i]
+        cx = c % ncx
+        cy = c // ncx
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        k = 0
+        for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                cc = oy * ncx + ox
+                for s in range(cell_start[cc], cell_start[cc + 1]):
+                    j = order[s]
+                    dx = xi - pos[j, 0]
+                    dy = yi - pos[j, 1]
+                    if dx * dx + dy * dy < radius2:
+                        k += 1
+        counts[i] = k
+
+
+@njit(parallel=True, cache=True)
+def _fill(pos, radius2, ncx, ncy, cell_of, order, cell_start, offsets, indices):
+    n = pos.shape[0]
+    for i in prange(n):
+        c = cell_of[i]
+        cx = c % ncx
+        cy = c // ncx
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        k = offsets[i]
+        for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                cc = oy * ncx + ox
+                for s in range(cell_start[cc], cell_start[cc + 1]):
+                    j = order[s]
+                    dx = xi - pos[j, 0]
+                    dy = yi - pos[j, 1]
+                    if dx * dx + dy * dy < radius2:
+                        indices[k] = j
+                        k += 1
+
+
+@dataclass
+class NeighbourList:
+    offsets: np.ndarray  # (N+1,) int64
+    indices: np.ndarray  # (n_pairs,) int32, particle itself included
+    radius: float
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.offsets[-1])
+
+
+class CellGrid:
+    """A fixed background grid over the domain bounds; buffers are reused between builds."""
+
+    def __init__(self, bounds: tuple[float, float, float, float], cell_size: float, n: int):
+        xmin, xmax, ymin, ymax = bounds
+        self.xmin, self.ymin = xmin, ymin
+        self.cell_size = cell_size
+        self.ncx = max(1, int(np.ceil((xmax - xmin) / cell_size)))
+        self.ncy = max(1, int(np.ceil((ymax - ymin) / cell_size)))
+        self._alloc(n)
+        self._indices = np.zeros(0, dtype=np.int32)
+
+    def _alloc(self, n):
+        self.cell_of = np.empty(n, dtype=np.int64)
+        self.order = np.empty(n, dtype=np.int64)
+        self.cell_start = np.empty(self.ncx * self.ncy + 1, dtype=np.int64)
+        self.counts = np.empty(n, dtype=np.int64)
+        self.offsets = np.empty(n + 1, dtype=np.int64)
+
+    def build(self, pos: np.ndarray, radius: float) -> NeighbourList:
+        if radius > self.cell_size * (1 + 1e-12):
+            raise ValueError(f"search radius {radius} exceeds the cell size {self.cell_size}")
+        n = pos.shape[0]
+        if n != len(self.cell_of):
+            self._alloc(n)
+        _bin(pos, self.xmin, self.ymin, 1.0 / self.cell_size, self.ncx, self.ncy,
+             self.cell_of, self.order, self.cell_start)
+        r2 = radius * radius
+        _count(pos, r2, self.ncx, self.ncy, self.cell_of, self.order, self.cell_start, self.counts)
+        self.offsets[0] = 0
+        np.cumsum(self.counts, out=self.offsets[1:])
+        total = int(self.offsets[-1])
+        if len(self._indices) < total:
+            # grow with headroom so that the list is not reallocated every step
+            self._indices = np.empty(int(total * 1.2) + 16, dtype=np.int32)
+        _fill(pos, r2, self.ncx, self.ncy, self.cell_of, self.order, self.cell_start,
+              self.offsets, self._indices)
+        return NeighbourList(self.offsets, self._indices[:total], radius)
+
+
+def brute_force_neighbours(pos: np.ndarray, radius: float) -> list[set[int]]:
+    """Reference O(N^2) search for tests."""
+    d2 = ((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1)
+    return [set(np.nonzero(row < radius * radius)[0].tolist()) for row in d2]

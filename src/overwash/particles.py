@@ -1,0 +1,67 @@
+"""Particle state as one flat structure of arrays.
+
+Fluid particles come first (indices 0..n_fluid-1), boundary particles (fixed walls, paddle)
+after them. The pressure Poisson system is built over the fluid block only, so its size never
+changes and a multigrid hierarchy can be reused across steps.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+FLUID = 0
+WALL = 1
+PADDLE = 2
+KIND_NAMES = {FLUID: "fluid", WALL: "wall", PADDLE: "paddle"}
+
+
+@dataclass
+class Particles:
+    pos: np.ndarray  # (N, 2) position [m]
+    vel: np.ndarray  # (N, 2) velocity [m/s]; boundaries carry the wall velocity
+    pressure: np.ndarray  # (N,) [Pa]
+    kind: np.ndarray  # (N,) int8: FLUID, WALL, PADDLE
+    n_fluid: int
+    dx: float
+    rho0: float
+    # derived per step, kept for output and diagnostics
+    surface: np.ndarray = field(default=None)  # (N,) int8, 1 on free-surface fluid particles
+    div_r: np.ndarray = field(default=None)  # (N,) divergence of position
+    wall_acc: np.ndarray = field(default=None)  # (N, 2) boundary acceleration (paddle)
+
+    def __post_init__(self):
+        n = len(self.kind)
+        if self.surface is None:
+            self.surface = np.zeros(n, dtype=np.int8)
+        if self.div_r is None:
+            self.div_r = np.full(n, 2.0)
+        if self.wall_acc is None:
+            self.wall_acc = np.zeros((n, 2))
+
+    @property
+    def n(self) -> int:
+        return len(self.kind)
+
+    @property
+    def volume(self) -> float:
+        return self.dx * self.dx
+
+    @property
+    def mass(self) -> float:
+        return self.rho0 * self.dx * self.dx
+
+    @property
+    def fluid(self) -> slice:
+        return slice(0, self.n_fluid)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every per-particle array, by name (snapshots, checkpoints)."""
+        return {
+            "pos": self.pos,
+            "vel": self.vel,
+            "pressure": self.pressure,
+            "kind": self.kind,
+            "surface": self.surface,
+            "div_r": self.div_r,
+        }

@@ -1,0 +1,115 @@
+"""Piston paddle motion: the paper's sinusoid, spline-interpolated files, bad files."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from overwash.bodies.paddle import PaddleMotion, read_motion_file
+from overwash.case.schema import Paddle
+
+S, T = 0.1, 1.5
+W = 2 * math.pi / T
+
+
+def test_sinusoid_matches_paper_formula():
+    m = PaddleMotion(Paddle(x=0.3, top=1.6, stroke=S, period=T))
+    for t in np.linspace(0.0, 3 * T, 37):
+        assert m.displacement(t) == pytest.approx(S * math.cos(W * t - math.pi), abs=1e-15)
+        assert m.velocity(t) == pytest.approx(S * W * math.sin(W * t), abs=1e-14)
+        assert m.acceleration(t) == pytest.approx(S * W**2 * math.cos(W * t), abs=1e-13)
+        assert m.face_x(t) == pytest.approx(0.3 + S * (1 - math.cos(W * t)), abs=1e-15)
+    # Starts at rest at -S, face where the geometry put it, and never moves behind it.
+    assert m.displacement(0.0) == pytest.approx(-S)
+    assert m.velocity(0.0) == 0.0 and m.face_x(0.0) == 0.3
+    assert m.face_range() == pytest.approx((0.3, 0.3 + 2 * S))
+    assert m.face_range(T / 4) == pytest.approx((0.3, 0.3 + S))
+
+
+def test_sinusoid_derivatives_are_consistent():
+    m = PaddleMotion(Paddle(top=1.0, stroke=S, period=T))
+    h = 1e-6
+    for t in [0.1, 0.4, 0.77, 1.3]:
+        assert (m.displacement(t + h) - m.displacement(t - h)) / (2 * h) == pytest.approx(m.velocity(t), rel=1e-7)
+        assert (m.velocity(t + h) - m.velocity(t - h)) / (2 * h) == pytest.approx(m.acceleration(t), rel=1e-6)
+
+
+def _write_sampled_sinusoid(path: Path, header: bool, dt: float = 0.01, t_end: float = 3 * T) -> None:
+    t = np.arange(0.0, t_end + dt / 2, dt)
+    x = S * np.cos(W * t - math.pi)
+    lines = (["t,x"] if header else []) + [f"{float(a)!r},{float(b)!r}" for a, b in zip(t, x)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("header", [True, False])
+def test_file_motion_reproduces_sinusoid(tmp_path: Path, header: bool):
+    f = tmp_path / "motion.csv"
+    _write_sampled_sinusoid(f, header)
+    sine = PaddleMotion(Paddle(top=1.6, stroke=S, period=T))
+    fm = PaddleMotion(Paddle(top=1.6, motion="file", file=f))
+    vmax = S * W
+    for t in np.linspace(0.05, 3 * T - 0.05, 301):
+        assert abs(fm.velocity(t) - sine.velocity(t)) <= 1e-3 * vmax
+        assert abs(fm.displacement(t) - sine.displacement(t)) <= 1e-6 * S
+        assert abs(fm.face_x(t) - sine.face_x(t)) <= 1e-6 * S
+        assert abs(fm.acceleration(t) - sine.acceleration(t)) <= 1e-2 * vmax * W
+
+
+def test_file_motion_holds_outside_the_samples(tmp_path: Path):
+    f = tmp_path / "m.csv"
+    f.write_text("# measured stroke\n0.5, 0.00\n1.0, 0.02\n1.5, 0.05\n2.0, 0.04\n")
+    m = PaddleMotion(Paddle(x=1.0, top=1.0, motion="file", file=f))
+    # Before the first sample (here t = 0 itself): first value, at rest.
+    assert m.displacement(0.0) == 0.0 and m.face_x(0.0) == 1.0
+    assert m.velocity(0.2) == 0.0 and m.acceleration(0.2) == 0.0
+    # After the last: last value, at rest.
+    assert m.displacement(5.0) == 0.04 and m.face_x(5.0) == pytest.approx(1.04)
+    assert m.velocity(5.0) == 0.0 and m.acceleration(5.0) == 0.0
+    # Through the samples.
+    assert m.displacement(1.0) == pytest.approx(0.02)
+    lo, hi = m.face_range()
+    assert lo <= 1.0 and hi >= 1.05
+
+
+def test_whitespace_separated_file(tmp_path: Path):
+    f = tmp_path / "m.txt"
+    f.write_text("t x\n0 0\n1 0.5\n\n2 1.0\n")
+    t, x = read_motion_file(f)
+    np.testing.assert_array_equal(t, [0, 1, 2])
+    np.testing.assert_array_equal(x, [0, 0.5, 1.0])
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        (None, "does not exist"),
+        ("t,x\n0,0\n", "at least 2 data rows"),
+        ("", "at least 2 data rows"),
+        ("t,x\n0,0\n0.1,abc\n", "not numeric"),
+        ("0,0\nt,x\n0.1,0\n", "not numeric"),
+        ("t,x\n0,0\n0.1,nan\n0.2,0\n", "NaN"),
+        ("t,x\n0,0\n0.1,inf\n", "infinite"),
+        ("t,x\n0,0\n0.2,0\n0.1,0\n", "increase strictly"),
+        ("t,x\n0,0\n0,0.1\n", "increase strictly"),
+        ("t,x\n0,0,1\n0.1,0,1\n", "expected 2 columns"),
+        ("t,x\n0\n0.1\n", "expected 2 columns"),
+    ],
+)
+def test_bad_motion_files(tmp_path: Path, text, match):
+    f = tmp_path / "bad.csv"
+    if text is not None:
+        f.write_text(text)
+    with pytest.raises(ValueError, match=match) as info:
+        read_motion_file(f)
+    assert "\n" not in str(info.value)
+
+
+def test_unreadable_motion_file(tmp_path: Path):
+    f = tmp_path / "bin.csv"
+    f.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ValueError, match="cannot be read"):
+        read_motion_file(f)
+    with pytest.raises(ValueError, match="cannot be read"):
+        read_motion_file(tmp_path)  # a directory
