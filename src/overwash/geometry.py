@@ -1,12 +1,10 @@
 """From case geometry to particles: water on a lattice, walls and paddle as particle layers.
 
-- Water: lattice points ((i + 1/2) dx, (j + 1/2) dx) inside each fluid polygon and at least
-  dx/2 from every wall and from the paddle face, at rest with hydrostatic pressure below the
+- Water: lattice points ((i + 1/2) dx, (j + 1/2) dx) inside each fluid polygon that no wall
+  takes and at least dx/2 from the paddle face, at rest with hydrostatic pressure below the
   region's highest point (its still-water level).
-- Fixed walls: each polyline segment is offset to its solid side in `layers` rows at
-  (k + 1/2) dx, sampled at about dx along the segment and extended past its ends to close
-  corners; points whose distance to the polyline is not in [dx/2, layers dx] or that lie on the
-  fluid side are dropped, and near-duplicates (closer than 0.6 dx) at corners are merged.
+- Fixed walls: the lattice sites on the solid side of each polyline within `layers` dx of it
+  (walls share the water's lattice; see wall_points).
 - Paddle: a vertical plate of `layers` columns behind its face.
 Default layers fill the kernel support: ceil(2h / dx).
 """
@@ -51,25 +49,26 @@ def polyline_distance_side(points: np.ndarray, polyline: np.ndarray):
 
 
 def wall_points(polyline, solid_side: str, layers: int, dx: float) -> np.ndarray:
+    """Lattice sites on the solid side of a polyline, up to `layers` dx from it.
+
+    Walls share the water's lattice (as DualSPHysics's GenCase does), so that water next to a
+    sloping wall is as evenly spaced as anywhere else: offset rows along a slope leave
+    staircase gaps up to dx wide next to the water's lattice, into which particles fall at
+    sqrt(2 g dx) and which start spurious motion at the shoreline. The price is a wall
+    surface that is rough on the scale of dx.
+    """
     poly = np.asarray(polyline, dtype=float)
     sign = -1.0 if solid_side == "right" else 1.0
-    pts = []
-    for a, b in zip(poly[:-1], poly[1:]):
-        ab = b - a
-        L = float(np.linalg.norm(ab))
-        t_hat = ab / L
-        n_left = np.array([-t_hat[1], t_hat[0]])
-        ext = layers * dx
-        n_seg = max(1, int(round((L + 2 * ext) / dx)))
-        s = -ext + (np.arange(n_seg) + 0.5) * (L + 2 * ext) / n_seg
-        for k in range(layers):
-            off = sign * (k + 0.5) * dx * n_left
-            pts.append(a + s[:, None] * t_hat + off)
-    pts = np.concatenate(pts)
+    reach = layers * dx
+    lo = poly.min(axis=0) - reach
+    hi = poly.max(axis=0) + reach
+    i0, i1 = math.floor(lo[0] / dx), math.ceil(hi[0] / dx)
+    j0, j1 = math.floor(lo[1] / dx), math.ceil(hi[1] / dx)
+    gx, gy = np.meshgrid((np.arange(i0, i1) + 0.5) * dx, (np.arange(j0, j1) + 0.5) * dx)
+    pts = np.column_stack([gx.ravel(), gy.ravel()])
     dist, side = polyline_distance_side(pts, poly)
-    on_solid = side * sign > 0
-    keep = on_solid & (dist >= 0.5 * dx * (1 - 1e-6)) & (dist <= layers * dx * (1 + 1e-6))
-    return _merge_close(pts[keep], 0.6 * dx)
+    solid = (side * sign > 0) | (dist < 1e-9 * dx)
+    return pts[solid & (dist <= reach * (1 + 1e-9))]
 
 
 def _merge_close(pts: np.ndarray, radius: float) -> np.ndarray:
@@ -117,8 +116,10 @@ def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
     pts, lev = pts[unique], lev[unique]
     keep = np.ones(len(pts), dtype=bool)
     for wall in case.geometry.wall:
-        d, _ = polyline_distance_side(pts, np.asarray(wall.polyline, dtype=float))
-        keep &= d >= 0.5 * dx * (1 - 1e-6)
+        # a lattice site that a wall takes is not water (walls share the lattice)
+        d, side = polyline_distance_side(pts, np.asarray(wall.polyline, dtype=float))
+        sign = -1.0 if wall.solid_side == "right" else 1.0
+        keep &= ~(((side * sign > 0) | (d < 1e-9 * dx)) & (d <= (wall.layers or default_layers(case)) * dx))
     pd = case.geometry.paddle
     if pd is not None:
         in_span = (pts[:, 1] >= pd.bottom - 0.5 * dx) & (pts[:, 1] <= pd.top + 0.5 * dx)

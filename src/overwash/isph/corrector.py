@@ -65,3 +65,38 @@ def correct(pos, vel, vel_star, acc, n_fluid, dt):
         pos[i, 1] += 0.5 * dt * (vel[i, 1] + uy)
         vel[i, 0] = ux
         vel[i, 1] = uy
+
+
+@njit(parallel=True, cache=True)
+def wall_contact(pos, vel, n_fluid, offsets, indices, dx):
+    """Keep water out of walls: a safety net under the Neumann wall condition.
+
+    The mirrored wall pressure imposes dp/dn but exerts no repulsion of its own, so a fast
+    down-rush can carry a particle into a wall. A particle closer than 0.75 dx to a boundary
+    particle loses the part of its velocity (relative to that boundary particle) that points
+    into it, and is put back to 0.5 dx if it came closer than that.
+    """
+    for i in prange(n_fluid):
+        best = 0.75 * dx
+        jb = -1
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j < n_fluid:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r = math.sqrt(rx * rx + ry * ry)
+            if r < best:
+                best = r
+                jb = j
+        if jb < 0 or best <= 0.0:
+            continue
+        nx = (pos[i, 0] - pos[jb, 0]) / best
+        ny = (pos[i, 1] - pos[jb, 1]) / best
+        vn = (vel[i, 0] - vel[jb, 0]) * nx + (vel[i, 1] - vel[jb, 1]) * ny
+        if vn < 0.0:
+            vel[i, 0] -= vn * nx
+            vel[i, 1] -= vn * ny
+        if best < 0.5 * dx:
+            pos[i, 0] = pos[jb, 0] + 0.5 * dx * nx
+            pos[i, 1] = pos[jb, 1] + 0.5 * dx * ny

@@ -16,6 +16,7 @@ from .pairs import divergence_pair
 
 DIVERGENCE = 0
 DENSITY = 1
+MIN_FLUID_SHARE = 0.25  # of the Laplacian diagonal; a flat wall leaves about 0.7, a corner 0.45
 
 
 @njit(parallel=True, cache=True)
@@ -27,6 +28,8 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
         wsum = 0.0
         nx = 0.0
         ny = 0.0
+        lap_fluid = 0.0
+        lap_all = 0.0
         mxx = 0.0
         mxy = 0.0
         myx = 0.0
@@ -46,6 +49,9 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
             dr -= vol * r * dwdr
             nx += vol * dwx
             ny += vol * dwy
+            lap_all += dwdr / r
+            if j < n_fluid:
+                lap_fluid += dwdr / r
             # M = sum_j V_j r_ji (x) grad W_ij; its inverse makes the gradient exact for linear fields
             mxx -= vol * rx * dwx
             mxy -= vol * rx * dwy
@@ -71,3 +77,8 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
             surface[i] = 1 if dr < threshold else 0
         else:
             surface[i] = 1 if wsum * vol < threshold else 0
+        # A particle whose PPE row is mostly wall (the wedge where water meets a beach, spray
+        # against a wall) has a tiny fluid diagonal and an ill-conditioned row: pressure
+        # spikes there. Walls fill its support, so the tests above do not see it as surface.
+        if lap_all < 0.0 and lap_fluid > MIN_FLUID_SHARE * lap_all:
+            surface[i] = 1

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
@@ -34,7 +35,7 @@ from .pairs import mirrored_wall_pressure, ppe_coefficient
 
 
 @njit(parallel=True, cache=True)
-def _row_counts(n_fluid, offsets, indices, surface, counts):
+def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
     for i in prange(n_fluid):
         if surface[i] == 1:
             counts[i] = 1
@@ -43,7 +44,9 @@ def _row_counts(n_fluid, offsets, indices, surface, counts):
         for s in range(offsets[i], offsets[i + 1]):
             j = indices[s]
             if j != i and j < n_fluid and surface[j] == 0:
-                k += 1
+                # a coincident pair has no direction: _fill_rows skips it, so must the count
+                if pos[i, 0] != pos[j, 0] or pos[i, 1] != pos[j, 1]:
+                    k += 1
         counts[i] = k
 
 
@@ -110,8 +113,34 @@ def _fill_rows(pos, n_fluid, offsets, indices, surface, rho_star, rho0, mass, h,
 
 def assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt):
+    """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below)."""
+    A, rhs = _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g,
+                       wall_acc, div_u, dt)
+    floating = unanchored_rows(A)
+    if len(floating):
+        # A pocket of water touching only walls (a few particles trapped in a corner, or spray
+        # caught between walls) has a pure-Neumann block: singular, and CG diverges on it.
+        # Such pockets are tiny; treat them as free surface.
+        surface[floating] = 1
+        A, rhs = _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g,
+                           wall_acc, div_u, dt)
+    return A, rhs
+
+
+def unanchored_rows(A) -> np.ndarray:
+    """Rows in connected blocks of A with no Dirichlet row and no row coupled to one."""
+    diag = A.diagonal()
+    offsum = np.asarray(abs(A).sum(axis=1)).ravel() - np.abs(diag)
+    anchored_row = diag - offsum > 1e-9 * np.abs(diag)
+    ncomp, labels = csgraph.connected_components(A, directed=False)
+    anchored = np.bincount(labels, weights=anchored_row, minlength=ncomp) > 0
+    return np.nonzero(~anchored[labels])[0]
+
+
+def _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
+              div_u, dt):
     counts = np.empty(n_fluid, dtype=np.int64)
-    _row_counts(n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
+    _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
     indptr = np.empty(n_fluid + 1, dtype=np.int64)
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])

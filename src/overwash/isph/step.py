@@ -20,7 +20,7 @@ from ..case.schema import Case
 from ..kernels import KERNEL_IDS, SUPPORT
 from ..neighbours import CellGrid
 from ..particles import PADDLE, Particles
-from .corrector import correct, pressure_acceleration
+from .corrector import correct, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
 from .ppe import PressureSolver, assemble
 from .predictor import effective_viscosity, predict
@@ -154,6 +154,7 @@ class ISPHStep:
                               self.gradient_form, self.correction, self.acc)
         correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
+        wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx)
         if s.shifting:
             shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
                   SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,

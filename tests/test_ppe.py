@@ -1,0 +1,316 @@
+"""Pressure Poisson equation: matrix structure, solvers, and the hydrostatic solution."""
+import math
+
+import numba
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from overwash.case import loads_case
+from overwash.geometry import build_particles
+from overwash.isph import ppe
+from overwash.isph.corrector import pressure_acceleration
+from overwash.isph.free_surface import DIVERGENCE, surface_pass
+from overwash.isph.ppe import PressureSolveError, PressureSolver, assemble
+from overwash.isph.predictor import predict
+from overwash.kernels import KERNEL_IDS, SUPPORT
+from overwash.neighbours import CellGrid
+
+BOX = """
+name = "box"
+[resolution]
+dx = 0.05
+
+[[geometry.fluid]]
+polygon = [[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [0.0, 1.0], [0.0, 0.0]]
+
+[[geometry.wall]]
+polyline = [[0.0, 1.3], [0.0, 0.0], [2.0, 0.0], [2.0, 1.3]]
+solid_side = "right"
+
+[time]
+end_time = 1.0
+"""
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _one_numba_thread():
+    # The Jacobi test runs ~8000 sweeps of a parallel kernel over 800 rows: on a loaded machine
+    # thread synchronisation dominates (27 s with 2 threads against 0.3 s with 1).
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(old)
+
+
+class Box:
+    """The still-water tank at dx = 0.05: 40 x 20 water particles plus 3 wall layers."""
+
+    def __init__(self):
+        self.case = loads_case(BOX)
+        self.p = build_particles(self.case)
+        p = self.p
+        self.h = self.case.h
+        self.kid = KERNEL_IDS[self.case.resolution.kernel]
+        self.g = np.array([0.0, -self.case.fluid.gravity])
+        xmin, xmax, ymin, ymax = self.case.domain_bounds()
+        pad = 4 * self.h
+        self.grid = CellGrid((xmin - pad, xmax + pad, ymin - pad, ymax + pad), SUPPORT * self.h,
+                             p.n)
+        self.nb = self.grid.build(p.pos, SUPPORT * self.h)
+
+    def surface(self, pos, vel, dt):
+        n, nf = self.p.n, self.p.n_fluid
+        out = dict(div_u=np.zeros(n), rho_star=np.full(n, self.p.rho0), div_r=np.zeros(n),
+                   normal=np.zeros((n, 2)), surface=np.zeros(n, np.int8),
+                   correction=np.zeros((n, 4)))
+        surface_pass(pos, vel, nf, self.nb.offsets, self.nb.indices, self.h, self.kid,
+                     self.p.volume, self.p.rho0, dt, DIVERGENCE,
+                     self.case.solver.free_surface_threshold, out["div_u"], out["rho_star"],
+                     out["div_r"], out["normal"], out["surface"], out["correction"])
+        return out
+
+    def assemble(self, pos, out, dt, g=None):
+        p = self.p
+        return assemble(pos, p.n_fluid, self.nb, out["surface"], out["rho_star"], p.rho0,
+                        p.mass, self.h, self.kid, self.g if g is None else g, p.wall_acc,
+                        out["div_u"], dt)
+
+    def made_up_flow(self, dt=1e-3):
+        """A smooth, divergent velocity field on the water (walls at rest)."""
+        p = self.p
+        x, y = p.pos[:, 0], p.pos[:, 1]
+        vel = np.column_stack([0.1 * np.sin(0.5 * math.pi * x) * np.cos(math.pi * y),
+                               0.05 * y ** 2 - 0.03 * np.cos(math.pi * x)])
+        vel[p.n_fluid:] = 0.0
+        out = self.surface(p.pos, vel, dt)
+        A, b = self.assemble(p.pos, out, dt)
+        return out, A, b
+
+    def at_rest(self, dt=1e-3):
+        """The first step from rest, as ISPHStep.advance does it (no shifting)."""
+        p = self.p
+        n, nf = p.n, p.n_fluid
+        vel = np.zeros((n, 2))
+        vel_star = vel.copy()
+        pos_star = p.pos.copy()
+        nu = self.case.fluid.viscosity
+        predict(p.pos, vel, nf, self.nb.offsets, self.nb.indices, self.h, self.kid, p.volume, nu,
+                np.full(n, nu), self.g[0], self.g[1], dt, vel_star, pos_star)
+        vel_star[nf:] += dt * (self.g - p.wall_acc[nf:])
+        out = self.surface(pos_star, vel_star, dt)
+        A, b = self.assemble(pos_star, out, dt)
+        return pos_star, vel_star, out, A, b
+
+
+_BOX = []
+
+
+def box() -> Box:
+    if not _BOX:
+        _BOX.append(Box())
+    return _BOX[0]
+
+
+def test_box_layout():
+    b = box()
+    p = b.p
+    assert p.n_fluid == 40 * 20
+    assert p.n > p.n_fluid
+    out, A, _ = b.made_up_flow()
+    surf = out["surface"][: p.n_fluid] == 1
+    # the free surface is exactly the top row of water
+    y = p.pos[: p.n_fluid, 1]
+    assert np.array_equal(surf, np.isclose(y, y.max()))
+    assert A.shape == (p.n_fluid, p.n_fluid)
+
+
+def test_walls_complete_the_kernel_support():
+    b = box()
+    p = b.p
+    nf = p.n_fluid
+    # u = r on water and walls: the discrete divergence equals div_r exactly, walls included
+    out = b.surface(p.pos, p.pos.copy(), 1e-3)
+    assert np.abs(out["div_u"][:nf] - out["div_r"][:nf]).max() < 1e-12
+    y = p.pos[:nf, 1]
+    deep = y < y.max() - 2 * b.h
+    # below the surface layer the support is full everywhere, next to walls too (on the open
+    # lattice patch the interior value is 1.9861 for sinc5 at h = 1.2 dx)
+    assert np.abs(out["div_r"][:nf][deep] - 2.0).max() < 0.015
+    assert not np.any(out["surface"][:nf][deep])
+    assert not np.any(np.all(out["correction"][:nf] == [1.0, 0.0, 0.0, 1.0], axis=1))
+
+
+def test_matrix_structure():
+    b = box()
+    nf = b.p.n_fluid
+    out, A, rhs = b.made_up_flow()
+    surf = out["surface"][:nf] == 1
+    assert np.ptp(out["rho_star"][:nf]) > 0  # rho* varies: symmetry is not trivial
+    A = A.tocsr()
+    assert A.has_canonical_format
+    scale = abs(A).max()
+    assert abs(A - A.T).max() <= 1e-12 * scale
+    diag = A.diagonal()
+    assert np.all(diag > 0)
+    off = A.copy()
+    off.setdiag(0.0)
+    off.eliminate_zeros()
+    assert off.data.max() <= 0.0
+    assert off.nnz > 10 * nf
+    # weakly diagonally dominant; strictly on rows that touch the free surface
+    offsum = np.asarray(abs(off).sum(axis=1)).ravel()
+    assert np.all(diag >= offsum * (1 - 1e-12))
+    touches = np.zeros(nf, bool)
+    for i in np.nonzero(~surf)[0]:
+        js = b.nb.indices[b.nb.offsets[i]:b.nb.offsets[i + 1]]
+        touches[i] = np.any(surf[js[js < nf]])
+    assert touches.sum() >= 40
+    assert np.all(diag[touches] > offsum[touches] * (1 + 1e-6))
+    # free-surface rows are identity rows with zero right-hand side, and their columns are empty
+    S = np.nonzero(surf)[0]
+    rows = A[S]
+    assert np.array_equal(rows.indices, S) and np.all(rows.data == 1.0)
+    assert np.all(rhs[S] == 0.0)
+    cols = A.tocsc()[:, S]
+    assert cols.nnz == len(S)
+    assert np.all(np.isfinite(rhs)) and np.abs(rhs[~surf]).max() > 0
+
+
+def test_rhs_without_gravity_is_the_divergence_source():
+    b = box()
+    nf = b.p.n_fluid
+    dt = 1e-3
+    out, _, _ = b.made_up_flow(dt)
+    _, rhs = b.assemble(b.p.pos, out, dt, g=np.zeros(2))
+    inner = out["surface"][:nf] == 0
+    assert np.allclose(rhs[inner], -out["div_u"][:nf][inner] / dt, rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("method, tol, max_iterations, agree", [
+    ("amg", 1e-9, 2000, 1e-5),
+    ("jacobi_cg", 1e-9, 2000, 1e-5),
+    ("jacobi", 1e-8, 100000, 1e-4),
+])
+def test_solvers_agree_with_direct_solve(method, tol, max_iterations, agree):
+    b = box()
+    _, A, rhs = b.made_up_flow()
+    ref = spla.spsolve(A.tocsc(), rhs)
+    solver = PressureSolver(method, tolerance=tol, max_iterations=max_iterations)
+    x, info = solver.solve(A, rhs, np.zeros_like(rhs))
+    assert np.linalg.norm(x - ref) <= agree * np.linalg.norm(ref)
+    assert info.residual <= 10 * tol
+    assert np.linalg.norm(rhs - A @ x) <= 10 * tol * np.linalg.norm(rhs)
+    assert info.iterations >= 1
+    # warm start from the solution: converged at once (Krylov) or within a few sweeps
+    x2, info2 = solver.solve(A, rhs, x)
+    assert np.linalg.norm(x2 - ref) <= agree * np.linalg.norm(ref)
+    assert info2.iterations <= max(10, info.iterations // 5)
+
+
+@pytest.mark.parametrize("method", ["amg", "jacobi_cg", "jacobi"])
+def test_solver_raises_when_not_converged(method):
+    b = box()
+    _, A, rhs = b.made_up_flow()
+    solver = PressureSolver(method, tolerance=1e-14, max_iterations=1)
+    with pytest.raises(PressureSolveError, match=method):
+        solver.solve(A, rhs, np.zeros_like(rhs))
+
+
+def test_unknown_solver_rejected():
+    with pytest.raises(ValueError):
+        PressureSolver("gauss_seidel")
+
+
+def test_zero_rhs_gives_zero_pressure():
+    b = box()
+    _, A, rhs = b.made_up_flow()
+    for method in ("amg", "jacobi_cg", "jacobi"):
+        x, info = PressureSolver(method).solve(A, np.zeros_like(rhs), np.ones_like(rhs))
+        assert np.all(x == 0.0)
+
+
+def test_hydrostatic_pressure_at_rest():
+    b = box()
+    p = b.p
+    nf = p.n_fluid
+    dt = 1e-3
+    pos_star, vel_star, out, A, rhs = b.at_rest(dt)
+    # at rest the intermediate velocity is uniform (g dt, walls included): no divergence
+    assert np.abs(out["div_u"][:nf]).max() < 1e-12
+    pres = spla.spsolve(A.tocsc(), rhs)
+    y = p.pos[:nf, 1]
+    y_top = y.max()  # the top row is the free surface, Dirichlet p = 0
+    surf = out["surface"][:nf] == 1
+    assert np.all(pres[surf] == 0.0)
+    rho_g = p.rho0 * b.case.fluid.gravity
+    ref = rho_g * (y_top - y)
+    inner = ~surf
+    rel = np.abs(pres[inner] - ref[inner]) / ref[inner]
+    # measured: 0.43 % worst over all inner particles (next to the bottom corners), 0.17 % away
+    # from the walls and the surface; absolute error at most 5.75 Pa (rho g dx = 490 Pa).
+    # (With r* = r^n, i.e. without the g dt^2 settling of the water in the predictor, it is
+    # 0.39 %, 0.12 % and 1.9 Pa.)
+    assert rel.max() < 0.006, rel.max()
+    x = p.pos[:nf, 0]
+    away = inner & (x > 2 * b.h) & (x < 2.0 - 2 * b.h) & (y < y_top - 2 * b.h)
+    assert (np.abs(pres[away] - ref[away]) / ref[away]).max() < 0.0025
+    assert np.abs(pres - ref).max() < 8.0
+    # the pressure gradient holds the water up: one corrected step leaves it (nearly) at rest
+    acc = np.zeros((nf, 2))
+    full = np.zeros(p.n)
+    full[:nf] = pres
+    pressure_acceleration(pos_star, full, nf, b.nb.offsets, b.nb.indices, b.h, b.kid, p.mass,
+                          out["rho_star"], p.rho0, b.g[0], b.g[1], p.wall_acc, 2,
+                          out["correction"], acc)
+    vel_new = vel_star[:nf] + dt * acc
+    # the residual velocity is tiny compared with g dt (measured: 4.3e-4 g dt away from walls and
+    # surface, 2.3e-3 g dt on inner particles, 4.2e-3 g dt on the surface row, where the
+    # uncorrected forms leave 0.5 g dt)
+    g_dt = b.case.fluid.gravity * dt
+    assert np.abs(vel_new[away]).max() < 1e-3 * g_dt
+    assert np.abs(vel_new[inner]).max() < 5e-3 * g_dt
+    assert np.abs(vel_new[surf]).max() < 1e-2 * g_dt
+
+
+def test_amg_solves_hydrostatic_system():
+    b = box()
+    _, _, _, A, rhs = b.at_rest()
+    ref = spla.spsolve(A.tocsc(), rhs)
+    x, info = PressureSolver("amg", tolerance=1e-9).solve(A, rhs, np.zeros_like(rhs))
+    assert np.linalg.norm(x - ref) <= 1e-6 * np.linalg.norm(ref)
+    assert info.rebuilt
+
+
+def test_water_without_free_surface_is_pinned():
+    """A block of water touching only walls has no Dirichlet row: assemble sets it to p = 0."""
+    b = box()
+    nf = b.p.n_fluid
+    out, _, _ = b.made_up_flow()
+    out["surface"][:] = 0
+    A, rhs = b.assemble(b.p.pos, out, 1e-3)
+    assert np.all(out["surface"][:nf] == 1)
+    assert abs(A - sp.eye(nf)).max() == 0.0
+    assert np.all(rhs == 0.0)
+
+
+def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
+    dx, h = 0.1, 0.12
+    g = (np.arange(8) + 0.5) * dx
+    X, Y = np.meshgrid(g, g)
+    pos = np.column_stack([X.ravel(), Y.ravel()])
+    pos = np.ascontiguousarray(np.vstack([pos, pos[27]]))  # two particles at one point
+    n = len(pos)
+    nb = CellGrid((0.0, 1.0, 0.0, 1.0), 2 * h, n).build(pos, 2 * h)
+    surface = np.zeros(n, np.int8)
+    surface[pos[:, 1] > 0.7] = 1
+    counts = np.empty(n, dtype=np.int64)
+    ppe._row_counts(pos, n, nb.offsets, nb.indices, surface, counts)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    cols = np.full(indptr[-1], -1, dtype=np.int32)  # sentinel: every slot must be written
+    vals = np.full(indptr[-1], np.nan)
+    rhs = np.empty(n)
+    ppe._fill_rows(pos, n, nb.offsets, nb.indices, surface, np.full(n, 1000.0), 1000.0, 10.0, h,
+                   0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, indptr, cols, vals, rhs)
+    assert np.all(cols >= 0) and np.all(np.isfinite(vals))
