@@ -99,3 +99,10 @@ def test_motion_file_resolved_relative_to_case(tmp_path: Path):
     (tmp_path / "c.toml").write_text(text)
     case = load_case(tmp_path / "c.toml")
     assert case.geometry.paddle.file == tmp_path / "motion.csv"
+
+
+def test_case_reference_doc_matches_schema():
+    from overwash.case.reference import reference
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "case-reference.md").read_text()
+    assert doc.strip() == reference().strip(), "regenerate: python -m overwash.case.reference > docs/case-reference.md"

@@ -20,7 +20,7 @@ from overwash.neighbours import CellGrid
 from overwash.isph.corrector import pressure_acceleration
 from overwash.isph.free_surface import DENSITY, DIVERGENCE, surface_pass
 from overwash.isph.pairs import ppe_coefficient
-from overwash.isph.predictor import predict
+from overwash.isph.predictor import effective_viscosity, predict
 
 N_SIDE = 40
 DX = 0.01
@@ -73,17 +73,18 @@ class Patch:
         n = self.n
         out = dict(div_u=np.zeros(n), rho_star=np.zeros(n), div_r=np.zeros(n),
                    normal=np.zeros((n, 2)), surface=np.zeros(n, np.int8),
-                   correction=np.zeros((n, 4)))
+                   correction=np.zeros((n, 4)), dwr=np.empty(self.nb.n_pairs))
         surface_pass(self.pos, np.ascontiguousarray(vel, dtype=float), n, self.nb.offsets,
                      self.nb.indices, self.h, self.kid, self.vol, RHO0, dt, criterion, threshold,
                      out["div_u"], out["rho_star"], out["div_r"], out["normal"], out["surface"],
-                     out["correction"])
+                     out["correction"], out["dwr"])
         return out
 
-    def pressure_acc(self, pressure, form, correction):
+    def pressure_acc(self, pressure, form, correction, dwr):
+        # dwr: dW/dr / r per pair at self.pos, as filled by surface() (surface_pass)
         acc = np.zeros((self.n, 2))
         pressure_acceleration(self.pos, np.ascontiguousarray(pressure, dtype=float), self.n,
-                              self.nb.offsets, self.nb.indices, self.h, self.kid,
+                              self.nb.offsets, self.nb.indices, dwr, self.h, self.kid,
                               RHO0 * self.vol, np.full(self.n, RHO0), RHO0, 0.0, 0.0,
                               np.zeros((self.n, 2)), form, correction, acc)
         return acc
@@ -140,7 +141,7 @@ def test_difference_gradient_of_linear_field(kernel):
     f = _linear(p)
     g = np.array([B, C])
     out = p.surface(np.zeros((p.n, 2)))
-    acc = p.pressure_acc(f, 1, out["correction"])
+    acc = p.pressure_acc(f, 1, out["correction"], out["dwr"])
     grad = -RHO0 * acc  # acc = -(1/rho) grad p
     # independent reference: sum_j V (f_j - f_i) grad_i W_ij
     ref = np.column_stack([p.pair_sum(p.vol * (f[p.pj] - f[p.pi]) * p.gradw[:, k])
@@ -168,7 +169,7 @@ def test_corrected_gradient_is_exact_for_linear_fields(kernel):
     for coef in ([A0, B, C], [-3.0, 0.0, 1.0], [5.0, 1e3, 2e3]):
         f = coef[0] + coef[1] * p.pos[:, 0] + coef[2] * p.pos[:, 1]
         g = np.array(coef[1:])
-        grad = -RHO0 * p.pressure_acc(f, 2, out["correction"])
+        grad = -RHO0 * p.pressure_acc(f, 2, out["correction"], out["dwr"])
         err = np.linalg.norm(grad - g, axis=1) / np.linalg.norm(g)
         # exact everywhere the correction applies, patch edges and edge rows included
         assert err[~fallback].max() < 1e-10, err[~fallback].max()
@@ -182,8 +183,8 @@ def test_symmetric_gradient_identity(kernel):
     p = patch(kernel)
     f = _linear(p)
     out = p.surface(np.zeros((p.n, 2)))
-    a0 = p.pressure_acc(f, 0, out["correction"])
-    a1 = p.pressure_acc(f, 1, out["correction"])
+    a0 = p.pressure_acc(f, 0, out["correction"], out["dwr"])
+    a1 = p.pressure_acc(f, 1, out["correction"], out["dwr"])
     expected = a1 - 2.0 * f[:, None] / RHO0 * out["normal"]
     scale = np.abs(a0).max()
     assert np.max(np.abs(a0 - expected)) < 1e-10 * scale
@@ -298,8 +299,15 @@ def test_viscous_term(kernel, h_factor):
     vel = np.column_stack([x ** 2, np.zeros(p.n)])
     vel_star = np.zeros_like(vel)
     pos_star = np.zeros_like(vel)
-    predict(p.pos, vel, p.n, p.nb.offsets, p.nb.indices, p.h, p.kid, p.vol, nu,
-            np.full(p.n, nu), 0.0, 0.0, dt, vel_star, pos_star)
+    # effective_viscosity fills dwr (dW/dr / r per pair at p.pos) for predict; without the
+    # surface viscosity it sets nu_eff = nu
+    dwr = np.empty(p.nb.n_pairs)
+    nu_eff = np.zeros(p.n)
+    effective_viscosity(p.pos, vel, np.zeros(p.n, np.int8), p.n, p.nb.offsets, p.nb.indices, p.h,
+                        p.kid, p.vol, nu, DX, 0.0, False, nu_eff, np.zeros(p.n), dwr)
+    assert np.all(nu_eff == nu)
+    predict(p.pos, vel, p.n, p.nb.offsets, p.nb.indices, dwr, p.h, p.kid, p.vol, nu,
+            nu_eff, 0.0, 0.0, dt, vel_star, pos_star)
     acc = (vel_star - vel) / dt
     assert np.allclose(pos_star, p.pos + dt * vel_star, rtol=0, atol=1e-15)
     assert np.all(acc[:, 1] == 0.0)
@@ -315,6 +323,6 @@ def test_viscous_term(kernel, h_factor):
     assert err < VISC_TOL[(kernel, h_factor)], err
     # uniform flow feels no viscous force; the viscous term only diffuses
     vel_u = np.tile([0.3, -0.2], (p.n, 1))
-    predict(p.pos, vel_u, p.n, p.nb.offsets, p.nb.indices, p.h, p.kid, p.vol, nu,
-            np.full(p.n, nu), 0.0, 0.0, dt, vel_star, pos_star)
+    predict(p.pos, vel_u, p.n, p.nb.offsets, p.nb.indices, dwr, p.h, p.kid, p.vol, nu,
+            nu_eff, 0.0, 0.0, dt, vel_star, pos_star)
     assert np.max(np.abs(vel_star - vel_u)) < 1e-15

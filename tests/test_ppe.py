@@ -13,8 +13,8 @@ from overwash.isph import ppe
 from overwash.isph.corrector import pressure_acceleration
 from overwash.isph.free_surface import DIVERGENCE, surface_pass
 from overwash.isph.ppe import PressureSolveError, PressureSolver, assemble
-from overwash.isph.predictor import predict
-from overwash.kernels import KERNEL_IDS, SUPPORT
+from overwash.isph.predictor import effective_viscosity, predict
+from overwash.kernels import KERNEL_IDS, SUPPORT, kernel_dwdr
 from overwash.neighbours import CellGrid
 
 BOX = """
@@ -32,6 +32,19 @@ solid_side = "right"
 [time]
 end_time = 1.0
 """
+
+
+def pair_dwr(pos, offsets, indices, n_rows, h, kernel_id):
+    """dW/dr / r of every pair k of the rows i < n_rows (0 for coincident pairs), in the order of
+    `indices`: what surface_pass caches for the PPE and the corrector, computed here directly."""
+    dwr = np.zeros(len(indices))
+    for i in range(n_rows):
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            r = math.hypot(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1])
+            if r > 0.0:
+                dwr[k] = kernel_dwdr(r, h, kernel_id) / r
+    return dwr
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -64,17 +77,18 @@ class Box:
         n, nf = self.p.n, self.p.n_fluid
         out = dict(div_u=np.zeros(n), rho_star=np.full(n, self.p.rho0), div_r=np.zeros(n),
                    normal=np.zeros((n, 2)), surface=np.zeros(n, np.int8),
-                   correction=np.zeros((n, 4)))
+                   correction=np.zeros((n, 4)), dwr=np.empty(self.nb.n_pairs))
         surface_pass(pos, vel, nf, self.nb.offsets, self.nb.indices, self.h, self.kid,
                      self.p.volume, self.p.rho0, dt, DIVERGENCE,
                      self.case.solver.free_surface_threshold, out["div_u"], out["rho_star"],
-                     out["div_r"], out["normal"], out["surface"], out["correction"])
+                     out["div_r"], out["normal"], out["surface"], out["correction"], out["dwr"])
         return out
 
     def assemble(self, pos, out, dt, g=None):
+        # out["dwr"] was filled by surface() (surface_pass) at these same positions
         p = self.p
-        return assemble(pos, p.n_fluid, self.nb, out["surface"], out["rho_star"], p.rho0,
-                        p.mass, self.h, self.kid, self.g if g is None else g, p.wall_acc,
+        return assemble(pos, p.n_fluid, self.nb, out["dwr"], out["surface"], out["rho_star"],
+                        p.rho0, p.mass, self.h, self.kid, self.g if g is None else g, p.wall_acc,
                         out["div_u"], dt)
 
     def made_up_flow(self, dt=1e-3):
@@ -96,8 +110,14 @@ class Box:
         vel_star = vel.copy()
         pos_star = p.pos.copy()
         nu = self.case.fluid.viscosity
-        predict(p.pos, vel, nf, self.nb.offsets, self.nb.indices, self.h, self.kid, p.volume, nu,
-                np.full(n, nu), self.g[0], self.g[1], dt, vel_star, pos_star)
+        # as in advance: effective_viscosity fills dwr at r^n for predict (nu_eff = nu here)
+        dwr = np.empty(self.nb.n_pairs)
+        nu_eff = np.full(n, nu)
+        effective_viscosity(p.pos, vel, np.zeros(n, np.int8), nf, self.nb.offsets,
+                            self.nb.indices, self.h, self.kid, p.volume, nu, p.dx, 0.0, False,
+                            nu_eff, np.zeros(n), dwr)
+        predict(p.pos, vel, nf, self.nb.offsets, self.nb.indices, dwr, self.h, self.kid, p.volume,
+                nu, nu_eff, self.g[0], self.g[1], dt, vel_star, pos_star)
         vel_star[nf:] += dt * (self.g - p.wall_acc[nf:])
         out = self.surface(pos_star, vel_star, dt)
         A, b = self.assemble(pos_star, out, dt)
@@ -261,8 +281,9 @@ def test_hydrostatic_pressure_at_rest():
     acc = np.zeros((nf, 2))
     full = np.zeros(p.n)
     full[:nf] = pres
-    pressure_acceleration(pos_star, full, nf, b.nb.offsets, b.nb.indices, b.h, b.kid, p.mass,
-                          out["rho_star"], p.rho0, b.g[0], b.g[1], p.wall_acc, 2,
+    # out["dwr"]: filled by surface_pass at pos_star in at_rest
+    pressure_acceleration(pos_star, full, nf, b.nb.offsets, b.nb.indices, out["dwr"], b.h, b.kid,
+                          p.mass, out["rho_star"], p.rho0, b.g[0], b.g[1], p.wall_acc, 2,
                           out["correction"], acc)
     vel_new = vel_star[:nf] + dt * acc
     # the residual velocity is tiny compared with g dt (measured: 4.3e-4 g dt away from walls and
@@ -311,6 +332,8 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     cols = np.full(indptr[-1], -1, dtype=np.int32)  # sentinel: every slot must be written
     vals = np.full(indptr[-1], np.nan)
     rhs = np.empty(n)
-    ppe._fill_rows(pos, n, nb.offsets, nb.indices, surface, np.full(n, 1000.0), 1000.0, 10.0, h,
-                   0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, indptr, cols, vals, rhs)
+    dwr = pair_dwr(pos, nb.offsets, nb.indices, n, h, 0)  # no surface_pass here: computed directly
+    assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
+    ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
+                   h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, indptr, cols, vals, rhs)
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))

@@ -115,8 +115,13 @@ def crest_to_trough_amplitude(t, eta, period: float, t_start: float, t_end: floa
     return 0.5 * float(np.mean(heights))
 
 
-def harmonic_fit(t, eta, period: float, t_start: float, t_end: float) -> tuple[float, float, float]:
-    """Least-squares first-harmonic fit η ≈ m + a cos(ωt) + b sin(ωt).
+def harmonic_fit(t, eta, period: float, t_start: float, t_end: float,
+                 trend: bool = False) -> tuple[float, float, float]:
+    """Least-squares first-harmonic fit η ≈ m [+ s t] + a cos(ωt) + b sin(ωt).
+
+    With ``trend=True`` a linear drift of the mean level is fitted too: a piston started from
+    rest at x = -S (the paper's Eq. 1) pushes a long-wave step ahead of the waves, whose level
+    then changes slowly under the oscillation.
 
     Parameters
     ----------
@@ -160,8 +165,10 @@ def harmonic_fit(t, eta, period: float, t_start: float, t_end: float) -> tuple[f
     # Fit on time relative to the window start for conditioning, then shift
     # the phase back to absolute time.
     tt = t[m] - t_start
-    design = np.column_stack([np.ones_like(tt), np.cos(omega * tt), np.sin(omega * tt)])
-    (mean, a, b), *_ = np.linalg.lstsq(design, eta[m], rcond=None)
+    cols = [np.ones_like(tt), np.cos(omega * tt), np.sin(omega * tt)]
+    if trend:
+        cols.append(tt / period)
+    (mean, a, b, *_), *_ = np.linalg.lstsq(np.column_stack(cols), eta[m], rcond=None)
     amplitude = math.hypot(a, b)
     phase = math.atan2(b, a) + omega * t_start
     phase = math.remainder(phase, 2.0 * math.pi)

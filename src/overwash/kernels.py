@@ -59,6 +59,30 @@ def kernel_dwdr(r: float, h: float, kernel_id: int) -> float:
     return WENDLAND_C2_ALPHA_2D / (h * h) * (-5.0 * q * t**3) / h
 
 
+@njit(cache=True, inline="always")
+def kernel_w_dwdr(r: float, h: float, kernel_id: int):
+    """W and dW/dr together, with one sine and one cosine (the hot loops need both)."""
+    q = r / h
+    if q >= 2.0:
+        return 0.0, 0.0
+    if kernel_id == SINC5:
+        a = 0.5 * math.pi * q
+        if a < 1e-4:
+            s = 1.0 - a * a / 6.0
+            dsda = -a / 3.0
+        else:
+            sa = math.sin(a)
+            s = sa / a
+            dsda = (a * math.cos(a) - sa) / (a * a)
+        s4 = s * s * s * s
+        c = SINC5_ALPHA_2D / (h * h)
+        return c * s4 * s, c * 5.0 * s4 * dsda * (0.5 * math.pi) / h
+    t = 1.0 - 0.5 * q
+    c = WENDLAND_C2_ALPHA_2D / (h * h)
+    t3 = t * t * t
+    return c * t3 * t * (2.0 * q + 1.0), c * (-5.0 * q * t3) / h
+
+
 def kernel_values(r: np.ndarray, h: float, kernel: str = "sinc5") -> np.ndarray:
     """Vectorised W for analysis and tests (not for hot loops)."""
     kid = KERNEL_IDS[kernel]

@@ -5,12 +5,11 @@ import math
 
 from numba import njit, prange
 
-from ..kernels import kernel_dwdr
 from .pairs import mirrored_wall_pressure, pressure_difference_pair, pressure_gradient_pair
 
 
 @njit(parallel=True, cache=True)
-def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, h, kernel_id, mass,
+def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h, kernel_id, mass,
                           rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
     """-(1/rho) grad p at r*, walls showing their mirrored pressure.
 
@@ -28,10 +27,9 @@ def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, h, kern
                 continue
             rx = pos_star[i, 0] - pos_star[j, 0]
             ry = pos_star[i, 1] - pos_star[j, 1]
-            r = math.sqrt(rx * rx + ry * ry)
-            if r <= 0.0:
+            dw = dwr[k]
+            if dw == 0.0:
                 continue
-            dwdr = kernel_dwdr(r, h, kernel_id)
             if j < n_fluid:
                 p_j = pressure[j]
                 rho_j = rho_star[j]
@@ -40,11 +38,10 @@ def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, h, kern
                                              -rx, -ry)
                 rho_j = rho0
             if gradient_form == 0:
-                fx, fy = pressure_gradient_pair(mass, p_i, p_j, rho_star[i], rho_j, dwdr * rx / r,
-                                                dwdr * ry / r)
+                fx, fy = pressure_gradient_pair(mass, p_i, p_j, rho_star[i], rho_j, dw * rx, dw * ry)
             else:
                 fx, fy = pressure_difference_pair(mass / rho0, p_i, p_j, rho_star[i],
-                                                  dwdr * rx / r, dwdr * ry / r)
+                                                  dw * rx, dw * ry)
             ax -= fx
             ay -= fy
         if gradient_form == 2:

@@ -11,7 +11,7 @@ import math
 
 from numba import njit, prange
 
-from ..kernels import kernel_dwdr, kernel_w
+from ..kernels import kernel_w_dwdr
 from .pairs import divergence_pair
 
 DIVERGENCE = 0
@@ -21,7 +21,7 @@ MIN_FLUID_SHARE = 0.25  # of the Laplacian diagonal; a flat wall leaves about 0.
 
 @njit(parallel=True, cache=True)
 def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion,
-                 threshold, div_u, rho_star, div_r, normal, surface, correction):
+                 threshold, div_u, rho_star, div_r, normal, surface, correction, dwr):
     for i in prange(n_fluid):
         d = 0.0
         dr = 0.0
@@ -39,10 +39,12 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
             r = math.sqrt(rx * rx + ry * ry)
-            wsum += kernel_w(r, h, kernel_id)
+            w, dwdr = kernel_w_dwdr(r, h, kernel_id)
+            wsum += w
             if r <= 0.0:
+                dwr[k] = 0.0
                 continue
-            dwdr = kernel_dwdr(r, h, kernel_id)
+            dwr[k] = dwdr / r  # cached for the PPE and the corrector at r*
             dwx = dwdr * rx / r
             dwy = dwdr * ry / r
             d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dwx, dwy)

@@ -30,7 +30,6 @@ import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from ..kernels import kernel_dwdr
 from .pairs import mirrored_wall_pressure, ppe_coefficient
 
 
@@ -51,7 +50,7 @@ def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
 
 
 @njit(parallel=True, cache=True)
-def _fill_rows(pos, n_fluid, offsets, indices, surface, rho_star, rho0, mass, h, kernel_id,
+def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
                gx, gy, wall_acc, div_u, dt, indptr, cols, vals, rhs):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
@@ -71,10 +70,9 @@ def _fill_rows(pos, n_fluid, offsets, indices, surface, rho_star, rho0, mass, h,
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
-            r = math.sqrt(r2)
-            if r <= 0.0:
+            F = r2 * dwr[s]
+            if r2 <= 0.0:
                 continue
-            F = r * kernel_dwdr(r, h, kernel_id)
             if j < n_fluid:
                 c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
                 diag -= c
@@ -111,10 +109,10 @@ def _fill_rows(pos, n_fluid, offsets, indices, surface, rho_star, rho0, mass, h,
             vals[b + 1] = cv
 
 
-def assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
+def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt):
     """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below)."""
-    A, rhs = _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g,
+    A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                        wall_acc, div_u, dt)
     floating = unanchored_rows(A)
     if len(floating):
@@ -122,7 +120,7 @@ def assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g,
         # caught between walls) has a pure-Neumann block: singular, and CG diverges on it.
         # Such pockets are tiny; treat them as free surface.
         surface[floating] = 1
-        A, rhs = _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g,
+        A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                            wall_acc, div_u, dt)
     return A, rhs
 
@@ -137,7 +135,7 @@ def unanchored_rows(A) -> np.ndarray:
     return np.nonzero(~anchored[labels])[0]
 
 
-def _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
+def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
               div_u, dt):
     counts = np.empty(n_fluid, dtype=np.int64)
     _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
@@ -148,7 +146,7 @@ def _assemble(pos, n_fluid, nbrs, surface, rho_star, rho0, mass, h, kernel_id, g
     cols = np.empty(nnz, dtype=np.int32)
     vals = np.empty(nnz)
     rhs = np.empty(n_fluid)
-    _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, rho_star, rho0, mass, h,
+    _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, indptr, cols, vals, rhs)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
                       shape=(n_fluid, n_fluid))

@@ -11,8 +11,11 @@ from .pairs import divergence_pair, surface_viscosity, viscous_pair
 
 @njit(parallel=True, cache=True)
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
-                        u_max, use_surface_viscosity, nu_eff, div_u):
-    """nu_i = nu, plus Eq. 39 on free-surface particles (needs div u^n, computed here)."""
+                        u_max, use_surface_viscosity, nu_eff, div_u, dwr):
+    """nu_i = nu, plus Eq. 39 on free-surface particles (needs div u^n, computed here).
+
+    Also caches dW/dr / r of every pair at r^n in `dwr`, for the predictor.
+    """
     for i in prange(n_fluid):
         d = 0.0
         for k in range(offsets[i], offsets[i + 1]):
@@ -21,8 +24,10 @@ def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_
             ry = pos[i, 1] - pos[j, 1]
             r = math.sqrt(rx * rx + ry * ry)
             if r <= 0.0:
+                dwr[k] = 0.0
                 continue
             dw = kernel_dwdr(r, h, kernel_id) / r
+            dwr[k] = dw
             d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
         div_u[i] = d
         extra = 0.0
@@ -33,7 +38,7 @@ def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_
 
 
 @njit(parallel=True, cache=True)
-def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
+def predict(pos, vel, n_fluid, offsets, indices, dwr, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
             vel_star, pos_star):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
@@ -46,10 +51,9 @@ def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, 
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
-            r = math.sqrt(r2)
-            if r <= 0.0:
+            F = r2 * dwr[k]
+            if F == 0.0:
                 continue
-            F = r * kernel_dwdr(r, h, kernel_id)
             nu_j = nu_eff[j] if j < n_fluid else nu
             vx, vy = viscous_pair(vol, nu_eff[i], nu_j, r2, eps2, F, vel[i, 0] - vel[j, 0],
                                   vel[i, 1] - vel[j, 1])

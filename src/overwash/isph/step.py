@@ -79,6 +79,7 @@ class ISPHStep:
         self.correction = np.zeros((n, 4))
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.u_max = 0.0
+        self._dwr = np.empty(0)
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
         self._set_boundaries(0.0, particles.pos, particles.vel)
@@ -118,14 +119,18 @@ class ISPHStep:
         self.u_max = max(speed, self._paddle_speed_max)
         skin = min(MAX_SKIN * h, 2.0 * (self.u_max + abs(self.g[1]) * dt) * dt + 0.05 * h)
         nbrs = self.grid.build(p.pos, SUPPORT * h + skin)
+        if len(self._dwr) < nbrs.n_pairs:
+            self._dwr = np.empty(int(1.2 * nbrs.n_pairs) + 16)
+        dwr = self._dwr  # per-pair dW/dr / r, at r^n for the predictor, then at r*
         tm["neighbours"] = time.perf_counter() - t0
 
         t1 = time.perf_counter()
         effective_viscosity(p.pos, p.vel, p.surface, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
-                            self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff, self.div_u)
+                            self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff, self.div_u,
+                            dwr)
         self.pos_star[:] = p.pos
         self.vel_star[:] = p.vel
-        predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
+        predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, dwr, h, kid, vol, self.nu, self.nu_eff,
                 self.g[0], self.g[1], dt, self.vel_star, self.pos_star)
         self._set_boundaries(t + dt, self.pos_star, self.vel_star)
         # Walls show the fluid the intermediate velocity that their mirrored (hydrostatic in the
@@ -135,11 +140,11 @@ class ISPHStep:
         criterion = DIVERGENCE if s.free_surface == "divergence" else DENSITY
         surface_pass(self.pos_star, self.vel_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
                      rho0, dt, criterion, s.free_surface_threshold, self.div_u, self.rho_star,
-                     p.div_r, self.normal, p.surface, self.correction)
+                     p.div_r, self.normal, p.surface, self.correction, dwr)
         tm["predictor"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
-        A, b = assemble(self.pos_star, nf, nbrs, p.surface, self.rho_star, rho0, mass, h, kid,
+        A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
                         self.g, p.wall_acc, self.div_u, dt)
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
@@ -149,7 +154,7 @@ class ISPHStep:
         tm["pressure_solve"] = time.perf_counter() - t3
 
         t4 = time.perf_counter()
-        pressure_acceleration(self.pos_star, p.pressure, nf, nbrs.offsets, nbrs.indices, h, kid,
+        pressure_acceleration(self.pos_star, p.pressure, nf, nbrs.offsets, nbrs.indices, dwr, h, kid,
                               mass, self.rho_star, rho0, self.g[0], self.g[1], p.wall_acc,
                               self.gradient_form, self.correction, self.acc)
         correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
