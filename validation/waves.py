@@ -47,7 +47,7 @@ def window(period, cg, x_first, x_last, transient_periods, end):
     return t1 - n * period, t1, n
 
 
-def run_case(name, spec, dx, out, max_dt, transient):
+def run_case(name, spec, dx, out, max_dt, transient, max_end_periods=None):
     from overwash.analysis import crest_to_trough_amplitude, harmonic_fit, wavelength_from_phase, wavelength_from_profile
     from overwash.case import load_case
     from overwash.probes import free_surface_profile
@@ -58,6 +58,8 @@ def run_case(name, spec, dx, out, max_dt, transient):
     cg = group_velocity(T, DEPTH)
     t_end = (2 * BEACH_TOE - GAUGES[0]) / cg + 0.05
     t_end = max(t_end, 3.5 * T + 0.05)
+    if max_end_periods is not None:
+        t_end = min(t_end, max(max_end_periods, 3.5) * T + 0.05)
     case = load_case(ROOT / "cases" / f"{name}.toml",
                      overrides={"resolution.dx": dx, "time.end_time": t_end, "time.max_dt": max_dt,
                                 "output.gauges": GAUGES, "output.snapshot_interval": T / 2})
@@ -119,6 +121,9 @@ def main(argv=None):
     ap.add_argument("--max-dt", type=float, default=5e-3)
     ap.add_argument("--transient-periods", type=float, default=1.5)
     ap.add_argument("--figures", type=Path, default=None, help="also copy figures here")
+    ap.add_argument("--max-end-periods", type=float, default=None,
+                    help="stop each run after this many periods (>= 3.5; default: until a "
+                         "beach reflection could reach the gauges)")
     a = ap.parse_args(argv)
     from overwash.theory import NoSteadyWave, piston_amplitude, stream_function_wavelength, wavelength
 
@@ -126,7 +131,8 @@ def main(argv=None):
     rows = []
     for name in a.cases:
         spec = CASES[name]
-        res, snap, _, case = run_case(name, spec, a.dx, a.out, a.max_dt, a.transient_periods)
+        res, snap, _, case = run_case(name, spec, a.dx, a.out, a.max_dt, a.transient_periods,
+                                      a.max_end_periods)
         T, S = spec["period"], spec["stroke"]
         res["lam_linear"] = wavelength(T, DEPTH)
         res["A_linear"] = piston_amplitude(T, DEPTH, S)

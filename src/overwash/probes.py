@@ -36,18 +36,33 @@ def surface_elevation(pos: np.ndarray, x_gauge: float, dx: float, h: float, kern
     if len(col) == 0:
         return np.nan
     vol = dx * dx
-    ys = np.arange(col[:, 1].max() + SUPPORT * h, col[:, 1].min() - SUPPORT * h, -0.25 * dx)
-    r = np.hypot(x_gauge - col[None, :, 0], ys[:, None] - col[None, :, 1])
-    frac = vol * kernel_array(r, h, kernel).sum(axis=1)
-    wet = np.nonzero(frac >= 0.5)[0]
-    if len(wet) == 0:
-        return np.nan
-    k = wet[0]
-    if k == 0:
-        return float(ys[0])
-    # interpolate between the dry sample above (k-1) and the wet one (k)
-    f0, f1 = frac[k - 1], frac[k]
-    return float(ys[k - 1] + (0.5 - f0) / (f1 - f0) * (ys[k] - ys[k - 1]))
+    top = col[:, 1].max() + SUPPORT * h
+    bottom = col[:, 1].min() - SUPPORT * h
+    # scan down from above the highest particle in chunks: the surface is usually within the
+    # first chunk, and spray above it (fraction < 1/2) only costs another chunk
+    step = 0.25 * dx
+    chunk = 48
+    prev_y, prev_f = None, None
+    y0 = top
+    while y0 > bottom:
+        ys = y0 - step * np.arange(chunk)
+        ys = ys[ys > bottom - step]
+        r = np.hypot(x_gauge - col[None, :, 0], ys[:, None] - col[None, :, 1])
+        frac = vol * kernel_array(r, h, kernel).sum(axis=1)
+        wet = np.nonzero(frac >= 0.5)[0]
+        if len(wet):
+            k = wet[0]
+            if k == 0:
+                if prev_y is None:
+                    return float(ys[0])
+                ya, fa = prev_y, prev_f
+            else:
+                ya, fa = ys[k - 1], frac[k - 1]
+            # interpolate between the dry sample above and the wet one
+            return float(ya + (0.5 - fa) / (frac[k] - fa) * (ys[k] - ya))
+        prev_y, prev_f = ys[-1], frac[-1]
+        y0 = ys[-1] - step
+    return np.nan
 
 
 def probe_pressure(pos, pressure, point, rho0: float, g: float, h: float, kernel: str) -> float:

@@ -191,6 +191,7 @@ class PressureSolver:
         self.rebuild_factor = rebuild_factor
         self._ml = None
         self._fresh_iterations = None
+        self._last_iterations = None
         self.setups = 0
 
     def _hierarchy(self, A):
@@ -216,20 +217,23 @@ class PressureSolver:
     def solve(self, A, b, x0) -> tuple[np.ndarray, SolveInfo]:
         rebuilt = False
         if self.method == "amg":
-            if self._ml is None or self._ml.levels[0].A.shape != A.shape:
+            # Rebuild before this solve if the last one showed the kept hierarchy going stale;
+            # deciding after a slow solve would pay for the solve twice.
+            stale = (self._fresh_iterations is not None and self._last_iterations is not None
+                     and self._last_iterations > self.rebuild_factor * max(self._fresh_iterations, 2))
+            if self._ml is None or self._ml.levels[0].A.shape != A.shape or stale:
                 self._hierarchy(A)
                 rebuilt = True
             x, it, res = self._cg(A, b, x0, self._ml.aspreconditioner(cycle="V"))
-            stale = (self._fresh_iterations is not None
-                     and it > self.rebuild_factor * max(self._fresh_iterations, 2))
-            if not rebuilt and (stale or res > self.tolerance * 10):
+            if not rebuilt and res > self.tolerance * 10:
+                # the kept hierarchy failed outright: rebuild and go on from where CG stopped
                 self._hierarchy(A)
                 rebuilt = True
                 x, it2, res = self._cg(A, b, x, self._ml.aspreconditioner(cycle="V"))
                 it += it2
-                self._fresh_iterations = it2
-            elif rebuilt:
+            if rebuilt:
                 self._fresh_iterations = it
+            self._last_iterations = it
         elif self.method == "jacobi_cg":
             d = A.diagonal()
             M = sp.diags(1.0 / d)
