@@ -64,3 +64,12 @@ def test_run_writes_run_directory(tmp_path):
     assert resolved.resolution.dx == 0.05 and resolved.time.end_time == 0.3
     vtus = list((out / "snapshots").glob("*.vtu"))
     assert len(vtus) >= 3
+
+
+def test_modes_command():
+    r = overwash("modes", "--E", "2.5e9", "--thickness", "0.02", "--density", "500")
+    assert r.returncode == 0, r.stderr
+    for v in ("2.365", "3.926", "5.497", "7.068", "8.639", "10.210"):
+        assert v in r.stdout
+    r = overwash("modes", "--n", "0")
+    assert r.returncode == 2 and "--n" in r.stderr

@@ -47,17 +47,15 @@ def window(period, cg, x_first, x_last, transient_periods, end):
     return t1 - n * period, t1, n
 
 
-def run_case(name, spec, dx, out, max_dt, transient, max_end_periods=None):
-    from overwash.analysis import crest_to_trough_amplitude, harmonic_fit, wavelength_from_phase, wavelength_from_profile
+def simulate(name, spec, dx, out, max_dt, max_end_periods=None):
+    """Run one case into out/name; snapshots every T/2 (so t = 3.5 T is one of them)."""
     from overwash.case import load_case
-    from overwash.probes import free_surface_profile
     from overwash.simulation import Simulation
     from overwash.theory import group_velocity
 
     T = spec["period"]
     cg = group_velocity(T, DEPTH)
-    t_end = (2 * BEACH_TOE - GAUGES[0]) / cg + 0.05
-    t_end = max(t_end, 3.5 * T + 0.05)
+    t_end = max((2 * BEACH_TOE - GAUGES[0]) / cg + 0.05, 3.5 * T + 0.05)
     if max_end_periods is not None:
         t_end = min(t_end, max(max_end_periods, 3.5) * T + 0.05)
     case = load_case(ROOT / "cases" / f"{name}.toml",
@@ -65,37 +63,62 @@ def run_case(name, spec, dx, out, max_dt, transient, max_end_periods=None):
                                 "output.gauges": GAUGES, "output.snapshot_interval": T / 2})
     sim = Simulation(case, out / name, progress=False)
     wall0 = time.perf_counter()
-    sim.run(end_time=3.5 * T)
-    xs = np.arange(0.5, 7.5, dx / 2)
-    profile = free_surface_profile(sim.particles, xs, case, sim.still_level)
-    snap = {k: v.copy() for k, v in sim.particles.arrays().items()}
-    snap["n_fluid"] = sim.particles.n_fluid
-    snap["t"] = sim.t
     summary = sim.run()
-    wall = time.perf_counter() - wall0
-    t, eta, _, _ = sim.probes.as_arrays()
-    w0, w1, nper = window(T, cg, GAUGES[0], GAUGES[-1], transient, sim.t)
-    amps = [crest_to_trough_amplitude(t, eta[:, g], T, w0, w1) for g in range(len(GAUGES))]
-    harm = [harmonic_fit(t, eta[:, g], T, w0, w1, trend=True)[0] for g in range(len(GAUGES))]
-    lam_phase = wavelength_from_phase(np.asarray(GAUGES), t, eta.T, T, w0, w1)
-    # the profile between the paddle's near field and the beach toe
-    sel = (xs > 0.5) & (xs < BEACH_TOE)
-    lam_profile = wavelength_from_profile(xs[sel], np.nan_to_num(profile[sel]))
-    return dict(name=name, period=T, stroke=spec["stroke"], dx=dx, n=sim.particles.n,
-                steps=sim.iteration, wall_time=wall, mean_dt=summary.mean_dt,
-                mean_iterations=summary.mean_iterations, window=(w0, w1, nper),
-                amplitudes=amps, A=float(np.mean(amps)), A_harmonic=float(np.mean(harm)), lam_phase=lam_phase,
-                lam_profile=lam_profile), snap, (xs, profile), case
+    return dict(n=sim.particles.n, steps=sim.iteration, wall_time=time.perf_counter() - wall0,
+                mean_dt=summary.mean_dt, mean_iterations=summary.mean_iterations)
 
 
-def figure(snap, case, T, path):
+def snapshot_at(run_dir: Path, t_target: float):
+    from overwash.io.vtk import read_pvd, read_vtu
+
+    recs = read_pvd(run_dir / "snapshots" / "particles.pvd")
+    t, f = min(recs, key=lambda r: abs(r[0] - t_target))
+    pos, data = read_vtu(run_dir / "snapshots" / f)
+    return t, pos[:, :2], data
+
+
+def analyse(name, spec, run_dir: Path, transient):
+    """Measure A and lambda from a finished run directory (gauges + the t = 3.5 T snapshot)."""
+    import xarray as xr
+
+    from overwash.analysis import (crest_to_trough_amplitude, harmonic_fit, wavelength_from_phase,
+                                   wavelength_from_profile)
+    from overwash.case import load_case
+    from overwash.probes import surface_elevation
+    from overwash.theory import group_velocity
+
+    T = spec["period"]
+    case = load_case(run_dir / "case.toml")
+    dx = case.resolution.dx
+    with xr.open_dataset(run_dir / "timeseries.nc") as ds:
+        t = ds["time"].values
+        eta = ds["eta"].values
+        xs_g = ds["gauge_x"].values
+    cg = group_velocity(T, DEPTH)
+    w0, w1, nper = window(T, cg, xs_g[0], xs_g[-1], transient, t[-1])
+    amps = [crest_to_trough_amplitude(t, eta[:, g], T, w0, w1) for g in range(len(xs_g))]
+    harm = [harmonic_fit(t, eta[:, g], T, w0, w1, trend=True)[0] for g in range(len(xs_g))]
+    lam_phase = wavelength_from_phase(xs_g, t, eta.T, T, w0, w1, trend=True)
+    ts, pos, data = snapshot_at(run_dir, 3.5 * T)
+    fluid = pos[data["kind"] == 0]
+    xs = np.arange(0.5, 6.5, dx / 2)
+    profile = np.array([surface_elevation(fluid, x, dx, case.h, case.resolution.kernel)
+                        for x in xs]) - DEPTH
+    lam_profile = wavelength_from_profile(xs, np.nan_to_num(profile), crossings="both")
+    return dict(name=name, period=T, stroke=spec["stroke"], dx=dx, window=(w0, w1, nper),
+                amplitudes=amps, A=float(np.mean(amps)), A_harmonic=float(np.mean(harm)),
+                lam_phase=lam_phase, lam_profile=lam_profile, t_profile=ts), (ts, pos, data), case
+
+
+def figure(snapshot, case, T, path):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    nf = snap["n_fluid"]
-    pos, vel, p = snap["pos"][:nf], snap["vel"][:nf], snap["pressure"][:nf]
+    ts, pos_all, data = snapshot
+    fl = data["kind"] == 0
+    pos, vel, p = pos_all[fl], data["velocity"][fl], data["pressure"][fl]
     m = pos[:, 0] < 8.0
     hyd = case.fluid.density * case.fluid.gravity * DEPTH
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
@@ -106,7 +129,7 @@ def figure(snap, case, T, path):
         ax.set_aspect("equal")
         ax.set_ylabel("y [m]")
     axes[0].set_title(f"T = {T} s, S = {case.geometry.paddle.stroke} m, dx = {case.resolution.dx} m,"
-                      f" t = 3.5 T = {snap['t']:.2f} s")
+                      f" t = {ts:.2f} s (3.5 T)")
     axes[-1].set_xlabel("x [m]")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -121,6 +144,8 @@ def main(argv=None):
     ap.add_argument("--max-dt", type=float, default=5e-3)
     ap.add_argument("--transient-periods", type=float, default=1.5)
     ap.add_argument("--figures", type=Path, default=None, help="also copy figures here")
+    ap.add_argument("--analyse-only", action="store_true",
+                    help="do not run: measure the run directories already in --out")
     ap.add_argument("--max-end-periods", type=float, default=None,
                     help="stop each run after this many periods (>= 3.5; default: until a "
                          "beach reflection could reach the gauges)")
@@ -131,8 +156,11 @@ def main(argv=None):
     rows = []
     for name in a.cases:
         spec = CASES[name]
-        res, snap, _, case = run_case(name, spec, a.dx, a.out, a.max_dt, a.transient_periods,
-                                      a.max_end_periods)
+        run = {}
+        if not a.analyse_only:
+            run = simulate(name, spec, a.dx, a.out, a.max_dt, a.max_end_periods)
+        res, snap, case = analyse(name, spec, a.out / name, a.transient_periods)
+        res.update(run)
         T, S = spec["period"], spec["stroke"]
         res["lam_linear"] = wavelength(T, DEPTH)
         res["A_linear"] = piston_amplitude(T, DEPTH, S)
@@ -149,14 +177,16 @@ def main(argv=None):
             a.figures.mkdir(parents=True, exist_ok=True)
             (a.figures / fig.name).write_bytes(fig.read_bytes())
         rows.append(res)
-        print(f"# {name}: {res['n']} particles, {res['steps']} steps, {res['wall_time']:.0f} s wall, "
-              f"mean dt {res['mean_dt']:.2e} s, mean PPE iterations {res['mean_iterations']:.1f}, "
-              f"window [{res['window'][0]:.2f}, {res['window'][1]:.2f}] s ({res['window'][2]} periods), "
+        if run:
+            print(f"# {name}: {res['n']} particles, {res['steps']} steps, {res['wall_time']:.0f} s "
+                  f"wall, mean dt {res['mean_dt']:.2e} s, mean PPE iterations "
+                  f"{res['mean_iterations']:.1f}")
+        print(f"# {name}: window [{res['window'][0]:.2f}, {res['window'][1]:.2f}] s ({res['window'][2]} periods), "
               f"A per gauge {', '.join(f'{x:.4f}' for x in res['amplitudes'])} m", flush=True)
         (a.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=float))
 
     print()
-    print(f"dx = {a.dx} m; gauges at x = {GAUGES} m; lambda_phase from the gauges, lambda_3.5T from "
+    print(f"dx = {rows[0]['dx'] if rows else a.dx} m; gauges at x = {GAUGES} m; lambda_phase from the gauges, lambda_3.5T from "
           "the profile at t = 3.5 T")
     hdr = ("case", "lam_phase", "lam_3.5T", "lam_lin", "lam_NL(H)", "lam_paper", "A", "A_1st",
            "A_lin", "A_paper", "err_lam", "err_A")

@@ -203,7 +203,8 @@ class PhaseFit(NamedTuple):
     amplitude: np.ndarray
 
 
-def phase_wavenumber(xs, ts, etas, period: float, t_start: float, t_end: float) -> PhaseFit:
+def phase_wavenumber(xs, ts, etas, period: float, t_start: float, t_end: float,
+                     trend: bool = False) -> PhaseFit:
     """Wavenumber from the first-harmonic phase along a line of gauges.
 
     Parameters
@@ -249,7 +250,7 @@ def phase_wavenumber(xs, ts, etas, period: float, t_start: float, t_end: float) 
     x_used, phases, amps = [], [], []
     for i in order:
         try:
-            amp, ph, _ = harmonic_fit(ts, etas[i], period, t_start, t_end)
+            amp, ph, _ = harmonic_fit(ts, etas[i], period, t_start, t_end, trend=trend)
         except ValueError:
             continue  # no data at this gauge in the window (dry)
         x_used.append(xs[i])
@@ -269,16 +270,17 @@ def phase_wavenumber(xs, ts, etas, period: float, t_start: float, t_end: float) 
     return PhaseFit(k, lam, rms, x_used, phases, np.array(amps))
 
 
-def wavelength_from_phase(xs, ts, etas, period: float, t_start: float, t_end: float) -> float:
+def wavelength_from_phase(xs, ts, etas, period: float, t_start: float, t_end: float,
+                          trend: bool = False) -> float:
     """Wavelength λ = 2π/|k| from the phase along a line of gauges.
 
     See :func:`phase_wavenumber` for the parameters, the method and the
     variant that also returns k and the fit residual.
     """
-    return phase_wavenumber(xs, ts, etas, period, t_start, t_end).wavelength
+    return phase_wavenumber(xs, ts, etas, period, t_start, t_end, trend=trend).wavelength
 
 
-def wavelength_from_profile(x, eta, detrend: str = "mean") -> float:
+def wavelength_from_profile(x, eta, detrend: str = "mean", crossings: str = "up") -> float:
     """Wavelength from a free-surface profile η(x) at one instant.
 
     This is how the paper measured λ (profile at t = 3.5T): the mean
@@ -330,9 +332,23 @@ def wavelength_from_profile(x, eta, detrend: str = "mean") -> float:
             eta = eta - eta.mean()
     elif detrend != "none":
         raise ValueError(f"detrend must be 'mean', 'linear' or 'none', got {detrend!r}")
-    up = np.nonzero((eta[:-1] < 0.0) & (eta[1:] >= 0.0))[0]
-    if up.size < 2:
+    if crossings not in ("up", "both"):
+        raise ValueError(f"crossings must be 'up' or 'both', got {crossings!r}")
+
+    def spacing(idx):
+        if idx.size < 2:
+            return None
+        e0, e1 = eta[idx], eta[idx + 1]
+        xc = x[idx] + (x[idx + 1] - x[idx]) * (-e0) / (e1 - e0)
+        return (xc[-1] - xc[0]) / (xc.size - 1), xc.size - 1
+
+    up = spacing(np.nonzero((eta[:-1] < 0.0) & (eta[1:] >= 0.0))[0])
+    if crossings == "up":
+        return math.nan if up is None else float(up[0])
+    # "both": up-to-up and down-to-down spacings, weighted by how many wavelengths each spans;
+    # a profile shorter than two wavelengths often has only one crossing of one kind
+    down = spacing(np.nonzero((eta[:-1] >= 0.0) & (eta[1:] < 0.0))[0])
+    parts = [p for p in (up, down) if p is not None]
+    if not parts:
         return math.nan
-    e0, e1 = eta[up], eta[up + 1]
-    xc = x[up] + (x[up + 1] - x[up]) * (-e0) / (e1 - e0)
-    return float((xc[-1] - xc[0]) / (xc.size - 1))
+    return float(sum(lam * n for lam, n in parts) / sum(n for _, n in parts))

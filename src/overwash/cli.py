@@ -78,6 +78,28 @@ def theory(
     typer.echo(format_theory(wave_theory(period, depth, stroke, g=gravity, height=height)))
 
 
+@app.command()
+def modes(
+    n: int = typer.Option(6, "--n", help="number of elastic modes"),
+    length: float = typer.Option(1.0, "--length", help="plate length 2L [m]"),
+    E: Optional[float] = typer.Option(None, "--E", help="Young's modulus [Pa]"),
+    thickness: Optional[float] = typer.Option(None, "--thickness", help="plate thickness 2H [m]"),
+    density: Optional[float] = typer.Option(None, "--density", help="plate density [kg/m^3]"),
+):
+    """Free-free beam modes of the plate (Appendix A): lambda_n L, lambda_n, dry frequencies."""
+    from .bodies.plate_cli import modes_report
+
+    if n < 1:
+        _fail(f"--n: must be at least 1, got {n}")
+    for name, v in (("--length", length), ("--E", E), ("--thickness", thickness), ("--density", density)):
+        if v is not None and not v > 0:
+            _fail(f"{name}: must be positive, got {v}")
+    try:
+        typer.echo(modes_report(n=n, length=length, E=E, thickness=thickness, density=density))
+    except ValueError as exc:
+        _fail(str(exc))
+
+
 def main():  # pragma: no cover
     app()
 
