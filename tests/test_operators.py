@@ -77,7 +77,7 @@ class Patch:
         surface_pass(self.pos, np.ascontiguousarray(vel, dtype=float), n, self.nb.offsets,
                      self.nb.indices, self.h, self.kid, self.vol, RHO0, dt, criterion, threshold,
                      out["div_u"], out["rho_star"], out["div_r"], out["normal"], out["surface"],
-                     out["correction"], out["dwr"])
+                     out["correction"], out["dwr"], np.ones(n))
         return out
 
     def pressure_acc(self, pressure, form, correction, dwr):

@@ -81,7 +81,7 @@ class Box:
         surface_pass(pos, vel, nf, self.nb.offsets, self.nb.indices, self.h, self.kid,
                      self.p.volume, self.p.rho0, dt, DIVERGENCE,
                      self.case.solver.free_surface_threshold, out["div_u"], out["rho_star"],
-                     out["div_r"], out["normal"], out["surface"], out["correction"], out["dwr"])
+                     out["div_r"], out["normal"], out["surface"], out["correction"], out["dwr"], np.ones(len(pos)))
         return out
 
     def assemble(self, pos, out, dt, g=None):
@@ -335,5 +335,6 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     dwr = pair_dwr(pos, nb.offsets, nb.indices, n, h, 0)  # no surface_pass here: computed directly
     assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
-                   h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, indptr, cols, vals, rhs)
+                   h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
+                   0.0, indptr, cols, vals, rhs)
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))

@@ -198,6 +198,11 @@ class Solver(_Strict):
         description="pressure gradient: 'symmetric' (Eq. 24), 'difference' sum V (p_j - p_i) grad W, "
         "or 'corrected' (difference form with kernel-gradient correction)",
     )
+    density_relaxation: Real = Field(
+        0.02, ge=0, le=1,
+        description="weight of the density-invariant PPE source gamma (1 - V sum W) / dt^2 "
+        "(Asai et al. 2012), which stops the volume drift of the divergence-free source; 0 = off",
+    )
     surface_viscosity: Bool = Field(True, description="extra free-surface viscosity of Eq. 39")
     shifting: Bool = Field(True, description="Lind et al. (2012) particle shifting with free-surface correction")
     shifting_law: Literal["velocity", "lind"] = Field(

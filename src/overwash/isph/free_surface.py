@@ -21,7 +21,8 @@ MIN_FLUID_SHARE = 0.25  # of the Laplacian diagonal; a flat wall leaves about 0.
 
 @njit(parallel=True, cache=True)
 def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion,
-                 threshold, div_u, rho_star, div_r, normal, surface, correction, dwr):
+                 threshold, div_u, rho_star, div_r, normal, surface, correction, dwr,
+                 kernel_density):
     for i in prange(n_fluid):
         d = 0.0
         dr = 0.0
@@ -60,6 +61,7 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
             myx -= vol * ry * dwx
             myy -= vol * ry * dwy
         div_u[i] = d
+        kernel_density[i] = wsum * vol
         det = mxx * myy - mxy * myx
         if abs(det) > 0.25:  # well-conditioned (det = 1 for full support); else fall back to I
             correction[i, 0] = myy / det

@@ -32,6 +32,8 @@ from numba import njit, prange
 
 from .pairs import mirrored_wall_pressure, ppe_coefficient
 
+FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) full
+
 
 @njit(parallel=True, cache=True)
 def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
@@ -51,7 +53,8 @@ def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
 
 @njit(parallel=True, cache=True)
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
-               gx, gy, wall_acc, div_u, dt, indptr, cols, vals, rhs):
+               gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, indptr, cols, vals,
+               rhs):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
         start = indptr[i]
@@ -83,9 +86,9 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
             else:
                 c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
                 # p_i - p_w with p_w mirrored from p_i: only the hydrostatic part remains
-                dp = -mirrored_wall_pressure(0.0, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
-                                             -rx, -ry)
-                known += c * dp
+                H = mirrored_wall_pressure(0.0, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
+                                           -rx, -ry)
+                known -= c * H
         cols[start] = i
         if diag <= 0.0:
             # an inner particle without fluid neighbours would give a zero row: pin p = 0
@@ -96,6 +99,12 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
         else:
             vals[start] = diag
             rhs[i] = known - div_u[i] / dt
+            if div_r[i] > FULL_SUPPORT_DIV_R:
+                # density-invariant part of the source (Asai et al. 2012): pulls the particle
+                # number density back to the lattice's, which the divergence-free source alone
+                # lets drift (water at rest slowly expanded and rose without it); only where the
+                # support is full, since near the surface the kernel sum is short by geometry
+                rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
         # sort the row by column so that the CSR matrix is canonical (pyamg expects it)
         for a in range(start + 1, k):
             cj = cols[a]
@@ -110,10 +119,11 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
 
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
-             div_u, dt):
+             div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0):
     """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below)."""
+    extra = _density_args(n_fluid, kernel_density, div_r, density_relaxation)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                       wall_acc, div_u, dt)
+                       wall_acc, div_u, dt, *extra)
     floating = unanchored_rows(A)
     if len(floating):
         # A pocket of water touching only walls (a few particles trapped in a corner, or spray
@@ -121,7 +131,7 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         # Such pockets are tiny; treat them as free surface.
         surface[floating] = 1
         A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                           wall_acc, div_u, dt)
+                           wall_acc, div_u, dt, *extra)
     return A, rhs
 
 
@@ -129,14 +139,21 @@ def unanchored_rows(A) -> np.ndarray:
     """Rows in connected blocks of A with no Dirichlet row and no row coupled to one."""
     diag = A.diagonal()
     offsum = np.asarray(abs(A).sum(axis=1)).ravel() - np.abs(diag)
-    anchored_row = diag - offsum > 1e-9 * np.abs(diag)
+    # a row coupled to a Dirichlet neighbour only at round-off level does not anchor its block
+    anchored_row = diag - offsum > 1e-6 * np.abs(diag)
     ncomp, labels = csgraph.connected_components(A, directed=False)
     anchored = np.bincount(labels, weights=anchored_row, minlength=ncomp) > 0
     return np.nonzero(~anchored[labels])[0]
 
 
+def _density_args(n_fluid, kernel_density, div_r, density_relaxation):
+    if kernel_density is None or density_relaxation == 0.0:
+        return np.ones(n_fluid), np.zeros(n_fluid), 0.0
+    return kernel_density, div_r, float(density_relaxation)
+
+
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
-              div_u, dt):
+              div_u, dt, kernel_density, div_r, density_relaxation):
     counts = np.empty(n_fluid, dtype=np.int64)
     _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
     indptr = np.empty(n_fluid + 1, dtype=np.int64)
@@ -147,7 +164,8 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     vals = np.empty(nnz)
     rhs = np.empty(n_fluid)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
-               kernel_id, g[0], g[1], wall_acc, div_u, dt, indptr, cols, vals, rhs)
+               kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
+               density_relaxation, indptr, cols, vals, rhs)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = True
@@ -240,11 +258,31 @@ class PressureSolver:
             x, it, res = self._cg(A, b, x0, M)
         else:
             x, it, res = self._jacobi(A, b, x0)
+        if not np.isfinite(res) and np.isfinite(A.data).all() and np.isfinite(b).all():
+            # CG broke down (a stale preconditioner, a nearly singular block): last resort
+            # before giving up, a fresh hierarchy from zero, then a direct solve
+            x, res = self._fallback(A, b)
+            it = self.max_iterations
         if not np.isfinite(res) or res > self.tolerance * 10:
             raise PressureSolveError(
                 f"pressure solve ({self.method}) stopped at relative residual {res:.3e} after "
                 f"{it} iterations (tolerance {self.tolerance:g})")
         return x, SolveInfo(it, res, rebuilt)
+
+    def _fallback(self, A, b):
+        if self.method == "amg":
+            self._hierarchy(A)
+            x, it, res = self._cg(A, b, np.zeros_like(b), self._ml.aspreconditioner(cycle="V"))
+            self._fresh_iterations = it
+            if np.isfinite(res) and res <= self.tolerance:
+                return x, res
+        try:
+            x = spla.spsolve(A.tocsc(), b)
+        except RuntimeError:  # singular
+            return b * np.nan, np.nan
+        bnorm = np.linalg.norm(b)
+        res = np.linalg.norm(b - A @ x) / bnorm if bnorm > 0 else 0.0
+        return x, res
 
     def _jacobi(self, A, b, x0):
         bnorm = np.linalg.norm(b)

@@ -77,6 +77,7 @@ class ISPHStep:
         self.normal = np.zeros((n, 2))
         self.shift = np.zeros((nf, 2))
         self.correction = np.zeros((n, 4))
+        self.kernel_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.u_max = 0.0
         self._dwr = np.empty(0)
@@ -140,12 +141,13 @@ class ISPHStep:
         criterion = DIVERGENCE if s.free_surface == "divergence" else DENSITY
         surface_pass(self.pos_star, self.vel_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
                      rho0, dt, criterion, s.free_surface_threshold, self.div_u, self.rho_star,
-                     p.div_r, self.normal, p.surface, self.correction, dwr)
+                     p.div_r, self.normal, p.surface, self.correction, dwr, self.kernel_density)
         tm["predictor"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
         A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
-                        self.g, p.wall_acc, self.div_u, dt)
+                        self.g, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
+                        s.density_relaxation)
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
         x0 = np.where(p.surface[:nf] == 1, 0.0, p.pressure[:nf])
