@@ -124,7 +124,10 @@ def figure(snapshot, case, T, path):
     fig, axes = plt.subplots(3, 1, figsize=(10, 7.5), sharex=True)
     for ax, val, label in zip(axes, (vel[m, 0], vel[m, 1], p[m] / hyd),
                               ("u [m/s]", "v [m/s]", "P / P_hyd")):
-        sc = ax.scatter(pos[m, 0], pos[m, 1], c=val, s=0.5, cmap="jet", rasterized=True)
+        # colour limits from the 1-99 % range: spray at the shoreline would set them otherwise
+        lo, hi = np.percentile(val, [1, 99])
+        sc = ax.scatter(pos[m, 0], pos[m, 1], c=val, s=0.5, cmap="jet", vmin=lo, vmax=hi,
+                        rasterized=True)
         fig.colorbar(sc, ax=ax, label=label)
         ax.set_aspect("equal")
         ax.set_ylabel("y [m]")

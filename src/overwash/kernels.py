@@ -39,27 +39,6 @@ def kernel_w(r: float, h: float, kernel_id: int) -> float:
 
 
 @njit(cache=True, inline="always")
-def kernel_dwdr(r: float, h: float, kernel_id: int) -> float:
-    """dW/dr (<= 0). The gradient is grad_i W_ij = dW/dr * (r_i - r_j) / r."""
-    q = r / h
-    if q >= 2.0:
-        return 0.0
-    if kernel_id == SINC5:
-        a = 0.5 * math.pi * q
-        if a < 1e-4:
-            # s ~ 1 - a^2/6, ds/da ~ -a/3: the gradient vanishes smoothly at r = 0
-            s = 1.0 - a * a / 6.0
-            dsda = -a / 3.0
-        else:
-            s = math.sin(a) / a
-            dsda = (a * math.cos(a) - math.sin(a)) / (a * a)
-        return SINC5_ALPHA_2D / (h * h) * 5.0 * s**4 * dsda * (0.5 * math.pi) / h
-    t = 1.0 - 0.5 * q
-    # d/dq [t^4 (2q+1)] = -2 t^3 (2q+1) + 2 t^4 = -5 q t^3
-    return WENDLAND_C2_ALPHA_2D / (h * h) * (-5.0 * q * t**3) / h
-
-
-@njit(cache=True, inline="always")
 def kernel_w_dwdr(r: float, h: float, kernel_id: int):
     """W and dW/dr together, with one sine and one cosine (the hot loops need both)."""
     q = r / h
@@ -81,6 +60,12 @@ def kernel_w_dwdr(r: float, h: float, kernel_id: int):
     c = WENDLAND_C2_ALPHA_2D / (h * h)
     t3 = t * t * t
     return c * t3 * t * (2.0 * q + 1.0), c * (-5.0 * q * t3) / h
+
+
+@njit(cache=True, inline="always")
+def kernel_dwdr(r: float, h: float, kernel_id: int) -> float:
+    """dW/dr (<= 0). The gradient is grad_i W_ij = dW/dr * (r_i - r_j) / r."""
+    return kernel_w_dwdr(r, h, kernel_id)[1]
 
 
 def kernel_values(r: np.ndarray, h: float, kernel: str = "sinc5") -> np.ndarray:
