@@ -215,7 +215,15 @@ class PressureSolver:
     def _hierarchy(self, A):
         import pyamg
 
-        self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+        # pyamg estimates spectral radii from a random start vector drawn from numpy's global
+        # generator; a fixed seed (and the caller's state restored) keeps runs reproducible
+        # bit for bit, which restart and regression tests rely on
+        state = np.random.get_state()
+        np.random.seed(12345)
+        try:
+            self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+        finally:
+            np.random.set_state(state)
         self.setups += 1
 
     def _cg(self, A, b, x0, M):
