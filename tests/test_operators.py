@@ -307,9 +307,9 @@ def test_viscous_term(kernel, h_factor):
                         p.kid, p.vol, nu, DX, 0.0, False, nu_eff, np.zeros(p.n), dwr)
     assert np.all(nu_eff == nu)
     predict(p.pos, vel, p.n, p.nb.offsets, p.nb.indices, dwr, p.h, p.kid, p.vol, nu,
-            nu_eff, 0.0, 0.0, dt, vel_star, pos_star)
+            nu_eff, 0.0, 0.0, dt, 0.5, vel_star, pos_star)
     acc = (vel_star - vel) / dt
-    assert np.allclose(pos_star, p.pos + dt * vel_star, rtol=0, atol=1e-15)
+    assert np.allclose(pos_star, p.pos + 0.5 * dt * vel_star, rtol=0, atol=1e-15)
     assert np.all(acc[:, 1] == 0.0)
     # exact identity: nu lap u_x = 2 nu (M_xx + 2 x_i n_x), n = sum_j V grad W_ij
     out = p.surface(np.zeros((p.n, 2)))
@@ -324,5 +324,5 @@ def test_viscous_term(kernel, h_factor):
     # uniform flow feels no viscous force; the viscous term only diffuses
     vel_u = np.tile([0.3, -0.2], (p.n, 1))
     predict(p.pos, vel_u, p.n, p.nb.offsets, p.nb.indices, dwr, p.h, p.kid, p.vol, nu,
-            nu_eff, 0.0, 0.0, dt, vel_star, pos_star)
+            nu_eff, 0.0, 0.0, dt, 0.5, vel_star, pos_star)
     assert np.max(np.abs(vel_star - vel_u)) < 1e-15

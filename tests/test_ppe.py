@@ -117,7 +117,7 @@ class Box:
                             self.nb.indices, self.h, self.kid, p.volume, nu, p.dx, 0.0, False,
                             nu_eff, np.zeros(n), dwr)
         predict(p.pos, vel, nf, self.nb.offsets, self.nb.indices, dwr, self.h, self.kid, p.volume,
-                nu, nu_eff, self.g[0], self.g[1], dt, vel_star, pos_star)
+                nu, nu_eff, self.g[0], self.g[1], dt, 1.0, vel_star, pos_star)
         vel_star[nf:] += dt * (self.g - p.wall_acc[nf:])
         out = self.surface(pos_star, vel_star, dt)
         A, b = self.assemble(pos_star, out, dt)

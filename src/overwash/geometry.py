@@ -17,7 +17,7 @@ from matplotlib.path import Path as MplPath
 from scipy.spatial import cKDTree
 
 from .case.schema import Case
-from .particles import FLUID, PADDLE, WALL, Particles
+from .particles import FLUID, PADDLE, PLATE, WALL, Particles
 
 
 def default_layers(case: Case) -> int:
@@ -124,7 +124,35 @@ def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
     if pd is not None:
         in_span = (pts[:, 1] >= pd.bottom - 0.5 * dx) & (pts[:, 1] <= pd.top + 0.5 * dx)
         keep &= ~(in_span & (pts[:, 0] < pd.x + 0.5 * dx * (1 - 1e-6)))
+    if case.geometry.plate is not None:
+        keep &= ~_inside_plate(case, pts, lev)
     return pts[keep], lev[keep]
+
+
+def still_level(case: Case) -> float:
+    return max(p[1] for r in case.geometry.fluid for p in r.polygon)
+
+
+def plate_points(case: Case) -> np.ndarray:
+    from .bodies.plate import initial_centre, plate_reference_points
+
+    pl = case.geometry.plate
+    ref = plate_reference_points(pl.length, pl.thickness, case.resolution.dx)
+    c = initial_centre(case, still_level(case))
+    return ref + np.asarray(c)
+
+
+def _inside_plate(case: Case, pts: np.ndarray, lev: np.ndarray) -> np.ndarray:
+    """Lattice sites the plate takes: within dx/2 of its rectangle (the water keeps a half
+    spacing from the plate's particles, as from a wall)."""
+    from .bodies.plate import initial_centre
+
+    pl = case.geometry.plate
+    dx = case.resolution.dx
+    cx, cy = initial_centre(case, still_level(case))
+    tol = 0.5 * dx * (1 - 1e-6)
+    return ((np.abs(pts[:, 0] - cx) < 0.5 * pl.length + tol)
+            & (np.abs(pts[:, 1] - cy) < 0.5 * pl.thickness + tol))
 
 
 def build_particles(case: Case) -> Particles:
@@ -141,9 +169,10 @@ def build_particles(case: Case) -> Particles:
         # a wall particle under the paddle's sweep would sit inside the moving plate
         d = np.abs(wall[:, 0] - case.geometry.paddle.x)
         wall = wall[~((d < 0.5 * dx) & (wall[:, 1] > case.geometry.paddle.bottom))]
-    pos = np.concatenate([fluid, wall, paddle])
+    plate = plate_points(case) if case.geometry.plate is not None else np.zeros((0, 2))
+    pos = np.concatenate([fluid, wall, paddle, plate])
     kind = np.concatenate([np.full(len(fluid), FLUID), np.full(len(wall), WALL),
-                           np.full(len(paddle), PADDLE)]).astype(np.int8)
+                           np.full(len(paddle), PADDLE), np.full(len(plate), PLATE)]).astype(np.int8)
     pressure = np.zeros(len(pos))
     pressure[: len(fluid)] = rho0 * g * np.maximum(level - fluid[:, 1], 0.0)
     return Particles(pos=np.ascontiguousarray(pos), vel=np.zeros_like(pos), pressure=pressure,

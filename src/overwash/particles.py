@@ -1,7 +1,7 @@
 """Particle state as one flat structure of arrays.
 
-Fluid particles come first (indices 0..n_fluid-1), boundary particles (fixed walls, paddle)
-after them. The pressure Poisson system is built over the fluid block only, so its size never
+Fluid particles come first (indices 0..n_fluid-1), boundary particles (fixed walls, paddle, plate)
+after them, in that order. The pressure Poisson system is built over the fluid block only, so its size never
 changes and a multigrid hierarchy can be reused across steps.
 """
 from __future__ import annotations
@@ -13,7 +13,8 @@ import numpy as np
 FLUID = 0
 WALL = 1
 PADDLE = 2
-KIND_NAMES = {FLUID: "fluid", WALL: "wall", PADDLE: "paddle"}
+PLATE = 3
+KIND_NAMES = {FLUID: "fluid", WALL: "wall", PADDLE: "paddle", PLATE: "plate"}
 
 
 @dataclass

@@ -161,10 +161,49 @@ class Paddle(_Strict):
         return file
 
 
+class Plate(_Strict):
+    """A thin floating elastic plate (Section 3.2 of the paper), made of boundary particles."""
+
+    length: Real = Field(..., gt=0, description="plate length 2L [m]")
+    thickness: Real = Field(..., gt=0, description="plate thickness 2H [m]")
+    density: Real = Field(..., gt=0, description="plate density rho_p [kg/m^3]")
+    youngs_modulus: Real = Field(0.0, ge=0, description="Young's modulus E [Pa] (unused when rigid)")
+    x0: Real = Field(..., description="initial x of the plate centre [m]")
+    draft: Real | None = Field(
+        None, ge=0, description="initial draft [m]; default the floating equilibrium rho_p/rho * thickness"
+    )
+    modes: Int = Field(6, ge=0, le=20, description="number of elastic modes (Appendix A)")
+    rigid: Bool = Field(False, description="a rigid plate: heave and pitch only, no elastic modes")
+    surge: Literal["restrained", "free", "spring"] = Field(
+        "restrained", description="horizontal motion: held (as in the paper), free, or on a linear spring"
+    )
+    surge_stiffness: Real = Field(0.0, ge=0, description="spring constant for surge = 'spring' [N/m per m width]")
+    damping_ratio: Real = Field(0.0, ge=0, lt=1, description="structural damping ratio of each elastic mode")
+    coupling: Literal["added_mass", "explicit"] = Field(
+        "added_mass",
+        description="'added_mass': the added-mass matrix from the pressure solve is moved to the "
+        "plate's side (stable for light plates); 'explicit': plain force exchange (diverges for light plates)",
+    )
+    added_mass_interval: Int = Field(10, ge=1, description="steps between updates of the added-mass matrix")
+
+    @model_validator(mode="after")
+    def _spring(self) -> "Plate":
+        if self.surge == "spring" and self.surge_stiffness <= 0:
+            raise ValueError("surge = 'spring' needs surge_stiffness > 0")
+        if not self.rigid and self.modes > 0 and self.youngs_modulus <= 0:
+            raise ValueError("youngs_modulus must be > 0 for an elastic plate (or set rigid = true)")
+        return self
+
+    @property
+    def n_modes(self) -> int:
+        return 0 if self.rigid else self.modes
+
+
 class Geometry(_Strict):
     fluid: list[FluidRegion] = Field(..., min_length=1, description="water regions")
     wall: list[Wall] = Field(default_factory=list, description="fixed walls")
     paddle: Paddle | None = Field(None, description="piston wave maker")
+    plate: Plate | None = Field(None, description="floating elastic plate")
 
 
 class Time(_Strict):
@@ -193,10 +232,20 @@ class Solver(_Strict):
     free_surface_threshold: Real | None = Field(
         None, gt=0, description="default 1.5 for 'divergence', 0.9 for 'density'"
     )
+    surface_pressure: Literal["offset", "zero"] = Field(
+        "offset",
+        description="Dirichlet value on free-surface particles: 'offset' rho g dx/2 along the outward "
+        "normal (p = 0 at the water's edge, half a spacing out), or 'zero' (the paper)",
+    )
     pressure_gradient: Literal["corrected", "difference", "symmetric"] = Field(
         "corrected",
         description="pressure gradient: 'symmetric' (Eq. 24), 'difference' sum V (p_j - p_i) grad W, "
         "or 'corrected' (difference form with kernel-gradient correction)",
+    )
+    pressure_position: Literal["midpoint", "end"] = Field(
+        "midpoint",
+        description="where the pressure solve sees the particles: 'midpoint' r^n + dt/2 u* "
+        "(kick-drift, no numerical damping of waves) or 'end' r^n + dt u* (the paper's Eq. 15)",
     )
     density_relaxation: Real = Field(
         0.02, ge=0, le=1,
@@ -246,6 +295,14 @@ class Case(_Strict):
         for i, xg in enumerate(self.output.gauges):
             if not (xmin <= xg <= xmax):
                 raise ValueError(f"output.gauges[{i}]: x = {xg} is outside the domain [{xmin}, {xmax}]")
+        pl = self.geometry.plate
+        if pl is not None:
+            if not (xmin <= pl.x0 - 0.5 * pl.length and pl.x0 + 0.5 * pl.length <= xmax):
+                raise ValueError(f"geometry.plate: the plate [{pl.x0 - 0.5 * pl.length}, "
+                                 f"{pl.x0 + 0.5 * pl.length}] is outside the domain [{xmin}, {xmax}]")
+            if pl.thickness < self.resolution.dx * (1 - 1e-9):
+                raise ValueError(f"geometry.plate.thickness: {pl.thickness} m is thinner than dx = "
+                                 f"{self.resolution.dx} m (the plate needs at least one particle row)")
         for i, (xp, yp) in enumerate(self.output.pressure_probes):
             if not (xmin <= xp <= xmax and ymin <= yp <= ymax):
                 raise ValueError(f"output.pressure_probes[{i}]: ({xp}, {yp}) is outside the domain")

@@ -119,8 +119,13 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
 
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
-             div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0):
-    """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below)."""
+             div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
+             surface_pressure=None):
+    """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below).
+
+    surface_pressure: the Dirichlet value of each free-surface row (default 0); see
+    :func:`surface_pressure`.
+    """
     extra = _density_args(n_fluid, kernel_density, div_r, density_relaxation)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                        wall_acc, div_u, dt, *extra)
@@ -132,7 +137,28 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         surface[floating] = 1
         A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                            wall_acc, div_u, dt, *extra)
+    if surface_pressure is not None:
+        rows = np.nonzero(surface[:n_fluid] == 1)[0]
+        rows = rows[np.diff(A.indptr)[rows] == 1]
+        rhs[rows] = surface_pressure[rows]
     return A, rhs
+
+
+def surface_pressure(normal, div_r, n_fluid, rho0, g, dx):
+    """Pressure of a free-surface particle: the p = 0 surface is half a spacing above it.
+
+    A lattice particle stands for a dx-square cell, so the water's edge is dx/2 outside the
+    outermost particles; setting p = 0 on the particles themselves lowers the pressure field
+    by rho g dx/2 everywhere (the bottom of a tank at rest read -1 % at dx = 2 cm, and a plate
+    floating 1 cm deep at dx = 1 cm got half its buoyancy). Extrapolating p = 0 from the edge
+    along the outward normal n with the hydrostatic gradient gives p = rho0 (dx/2) max(0, -g . n).
+    Isolated splash (div r < 1) has no meaningful normal and keeps p = 0.
+    """
+    out = -normal[:n_fluid]
+    norm = np.hypot(out[:, 0], out[:, 1])
+    ok = (norm > 1e-12) & (div_r[:n_fluid] >= 1.0)
+    gn = (g[0] * out[:, 0] + g[1] * out[:, 1]) / np.where(ok, norm, 1.0)
+    return np.where(ok, rho0 * 0.5 * dx * np.maximum(-gn, 0.0), 0.0)
 
 
 def unanchored_rows(A) -> np.ndarray:
@@ -276,6 +302,26 @@ class PressureSolver:
                 f"pressure solve ({self.method}) stopped at relative residual {res:.3e} after "
                 f"{it} iterations (tolerance {self.tolerance:g})")
         return x, SolveInfo(it, res, rebuilt)
+
+    def solve_more(self, A, b, x0) -> tuple[np.ndarray, SolveInfo]:
+        """Another right-hand side with the same matrix: the kept preconditioner, no
+        bookkeeping of the rebuild heuristic (used for the plate's added mass)."""
+        if self.method == "amg":
+            if self._ml is None or self._ml.levels[0].A.shape != A.shape:
+                self._hierarchy(A)
+            x, it, res = self._cg(A, b, x0, self._ml.aspreconditioner(cycle="V"))
+        elif self.method == "jacobi_cg":
+            x, it, res = self._cg(A, b, x0, sp.diags(1.0 / A.diagonal()))
+        else:
+            x, it, res = self._jacobi(A, b, x0)
+        if not np.isfinite(res) or res > self.tolerance * 10:
+            x, res = self._fallback(A, b)
+            it = self.max_iterations
+        if not np.isfinite(res) or res > self.tolerance * 10:
+            raise PressureSolveError(
+                f"pressure solve ({self.method}) stopped at relative residual {res:.3e} after "
+                f"{it} iterations (tolerance {self.tolerance:g})")
+        return x, SolveInfo(it, res, False)
 
     def _fallback(self, A, b):
         if self.method == "amg":

@@ -1,4 +1,9 @@
-"""Predictor (Eqs. 14-16, 39): u* = u^n + dt (nu lap u^n + g), r* = r^n + dt u*."""
+"""Predictor (Eqs. 14-16, 39): u* = u^n + dt (nu lap u^n + g), r* = r^n + theta dt u*.
+
+theta = 1 is the paper's Eq. 15; theta = 1/2 (the default) puts the pressure solve at the
+step's midpoint, which with the trapezoidal position update of Eq. 23 makes the step a
+kick-drift scheme that does not damp waves (see docs/numerics.md).
+"""
 from __future__ import annotations
 
 import math
@@ -39,7 +44,7 @@ def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_
 
 @njit(parallel=True, cache=True)
 def predict(pos, vel, n_fluid, offsets, indices, dwr, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
-            vel_star, pos_star):
+            theta, vel_star, pos_star):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
         ax = 0.0
@@ -61,5 +66,5 @@ def predict(pos, vel, n_fluid, offsets, indices, dwr, h, kernel_id, vol, nu, nu_
             ay += vy
         vel_star[i, 0] = vel[i, 0] + dt * (ax + gx)
         vel_star[i, 1] = vel[i, 1] + dt * (ay + gy)
-        pos_star[i, 0] = pos[i, 0] + dt * vel_star[i, 0]
-        pos_star[i, 1] = pos[i, 1] + dt * vel_star[i, 1]
+        pos_star[i, 0] = pos[i, 0] + theta * dt * vel_star[i, 0]
+        pos_star[i, 1] = pos[i, 1] + theta * dt * vel_star[i, 1]

@@ -1,7 +1,7 @@
 """One ISPH time step, in the order of Section 3.1 of the paper.
 
     neighbours(r^n, with a skin) -> effective viscosity (Eq. 39) -> predictor (Eqs. 14-16)
-    -> boundaries to t^{n+1} -> div u*, rho*, free surface at r* (Eqs. 17, 38)
+    -> boundaries to t^{n+theta} -> div u*, rho*, free surface at r* (Eqs. 17, 38)
     -> PPE assemble + solve (Eqs. 19-21) -> corrector (Eqs. 22-24) -> shifting (optional)
 
 One neighbour list serves the whole step: its radius is 2h plus a skin that covers the largest
@@ -16,13 +16,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..bodies.paddle import PaddleMotion
+from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
+from ..bodies.plate_coupling import generalised, plate_pair_forces, rhs_sensitivity
+from ..geometry import still_level
 from ..case.schema import Case
 from ..kernels import KERNEL_IDS, SUPPORT
 from ..neighbours import CellGrid
-from ..particles import PADDLE, Particles
+from ..particles import PADDLE, PLATE, Particles
 from .corrector import correct, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
-from .ppe import PressureSolver, assemble
+from .ppe import PressureSolver, assemble, surface_pressure
 from .predictor import effective_viscosity, predict
 from .shifting import SHIFTING_LAWS, shift
 from .timestep import stable_dt
@@ -79,23 +82,107 @@ class ISPHStep:
         self.correction = np.zeros((n, 4))
         self.kernel_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
+        self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
         self.u_max = 0.0
         self._dwr = np.empty(0)
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
         self._set_boundaries(0.0, particles.pos, particles.vel)
+        self.plate = None
+        if case.geometry.plate is not None:
+            self._init_plate()
 
     # -- boundaries -------------------------------------------------------------------------
-    def _set_boundaries(self, t, pos, vel):
+    def _set_boundaries(self, t, pos, vel, t_vel=None):
+        """Paddle particles to their place at t and their velocity at t_vel (default t)."""
         if self.paddle is None or len(self.paddle_idx) == 0:
             return
+        t_vel = t if t_vel is None else t_vel
         face = self.paddle.face_x(t)
         if not hasattr(self, "_paddle_offset"):
             self._paddle_offset = self.p.pos[self.paddle_idx, 0] - face
         pos[self.paddle_idx, 0] = face + self._paddle_offset
-        vel[self.paddle_idx, 0] = self.paddle.velocity(t)
+        vel[self.paddle_idx, 0] = self.paddle.velocity(t_vel)
         vel[self.paddle_idx, 1] = 0.0
-        self.p.wall_acc[self.paddle_idx, 0] = self.paddle.acceleration(t)
+        self.p.wall_acc[self.paddle_idx, 0] = self.paddle.acceleration(t_vel)
+
+    # -- plate ------------------------------------------------------------------------------
+    def _init_plate(self):
+        pl = self.case.geometry.plate
+        idx = np.nonzero(self.p.kind == PLATE)[0]
+        self.plate_range = (int(idx[0]), int(idx[-1]) + 1)
+        ref = plate_reference_points(pl.length, pl.thickness, self.p.dx)
+        self.plate = PlateBody(self.case, ref, initial_centre(self.case, still_level(self.case)))
+        n, nf, nd = self.p.n, self.p.n_fluid, self.plate.n_dof
+        self._plate_force = np.zeros((len(idx), 2))
+        self._plate_B = np.zeros((nf, nd))
+        self._plate_P = np.zeros((nf, nd))
+        self._lin_pressure = np.zeros(n)
+        self._lin_acc = np.zeros((n, 2))
+        self._plate_steps = 0
+        self.added_mass_updates = 0
+
+    def _plate_speed(self) -> float:
+        if self.plate is None:
+            return 0.0
+        a, b = self.plate_range
+        return float(np.sqrt((self.p.vel[a:b] ** 2).sum(axis=1)).max(initial=0.0))
+
+    def _plate_predict(self, dt):
+        """Plate particles to the pressure solve's configuration, with the last acceleration
+        as the guess of this step's."""
+        pl, (a, b), p = self.plate, self.plate_range, self.p
+        self._q_mid = pl.q + self.theta * dt * pl.qd
+        self._phi = pl.phi(self._q_mid)
+        self._qdd_guess = pl.qdd.copy()
+        self.pos_star[a:b] = pl.positions(self._q_mid)
+        p.wall_acc[a:b] = pl.accelerations(self._qdd_guess, self._q_mid)
+        # v^{n+1} of the guess; the generic wall line then leaves v^n + dt (g - centripetal)
+        self.vel_star[a:b] = p.vel[a:b] + dt * p.wall_acc[a:b]
+
+    def _plate_forces(self, pressure, wall_acc, linear_only, nbrs):
+        a, b = self.plate_range
+        p = self.p
+        gx, gy = (0.0, 0.0) if linear_only else (self.g[0], self.g[1])
+        plate_pair_forces(self.pos_star, p.vel, pressure, p.n_fluid, a, b, nbrs.offsets,
+                          nbrs.indices, self.h, self.kernel_id, p.volume, p.rho0, gx, gy, wall_acc,
+                          0.0 if linear_only else self.nu, self.nu_eff, self._plate_force)
+        return generalised(self._plate_force, self._phi)
+
+    def _update_added_mass(self, A, nbrs, dwr):
+        pl, (a, b), p = self.plate, self.plate_range, self.p
+        nf = p.n_fluid
+        Ma = np.zeros((pl.n_dof, pl.n_dof))
+        for k in range(pl.n_dof):
+            self._plate_P[:, k], _ = self.solver.solve_more(A, self._plate_B[:, k], self._plate_P[:, k])
+            self._lin_pressure[:nf] = self._plate_P[:, k]
+            self._lin_acc[a:b] = self._phi[:, k, :]
+            Ma[:, k] = -self._plate_forces(self._lin_pressure, self._lin_acc, True, nbrs)
+        pl.set_added_mass(Ma)
+        self.added_mass_updates += 1
+
+    def _plate_solve(self, A, rhs, pres, dt, nbrs, dwr):
+        """Advance the plate with the fluid force; return the pressure consistent with it."""
+        pl, (a, b), p = self.plate, self.plate_range, self.p
+        added = pl.spec.coupling == "added_mass"
+        if added:
+            rhs_sensitivity(self.pos_star, p.n_fluid, a, b, nbrs.offsets, nbrs.indices, dwr,
+                            p.surface, self.rho_star, p.rho0, p.mass, self.h, self._phi,
+                            self._plate_B)
+            self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
+            if self._plate_steps % pl.spec.added_mass_interval == 0:
+                self._update_added_mass(A, nbrs, dwr)
+        self._plate_steps += 1
+        p.pressure[: p.n_fluid] = pres
+        Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
+        qd_old = pl.qd.copy()
+        pl.advance(Q, self._qdd_guess, dt)
+        if not added:
+            return pres, 0
+        dq = pl.qdd - self._qdd_guess
+        p.wall_acc[a:b] = pl.accelerations(pl.qdd, self._q_mid, qd_old)
+        pres, info = self.solver.solve_more(A, rhs + self._plate_B @ dq, pres + self._plate_P @ dq)
+        return pres, info.iterations
 
     # -- time step --------------------------------------------------------------------------
     def stable_dt(self) -> tuple[float, str]:
@@ -104,7 +191,7 @@ class ISPHStep:
             return t.fixed_dt, "fixed"
         nf = self.p.n_fluid
         u = np.sqrt((self.p.vel[:nf] ** 2).sum(axis=1)).max(initial=0.0)
-        u = max(u, self._paddle_speed_max)
+        u = max(u, self._paddle_speed_max, self._plate_speed())
         nu_max = max(self.nu, float(self.nu_eff[:nf].max(initial=0.0)))
         return stable_dt(self.h, u, nu_max, self.case.fluid.gravity, t.cfl, t.viscous_number,
                          t.force_number, t.max_dt)
@@ -117,7 +204,7 @@ class ISPHStep:
         tm = {}
         t0 = time.perf_counter()
         speed = np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max(initial=0.0)
-        self.u_max = max(speed, self._paddle_speed_max)
+        self.u_max = max(speed, self._paddle_speed_max, self._plate_speed())
         skin = min(MAX_SKIN * h, 2.0 * (self.u_max + abs(self.g[1]) * dt) * dt + 0.05 * h)
         nbrs = self.grid.build(p.pos, SUPPORT * h + skin)
         if len(self._dwr) < nbrs.n_pairs:
@@ -132,8 +219,10 @@ class ISPHStep:
         self.pos_star[:] = p.pos
         self.vel_star[:] = p.vel
         predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, dwr, h, kid, vol, self.nu, self.nu_eff,
-                self.g[0], self.g[1], dt, self.vel_star, self.pos_star)
-        self._set_boundaries(t + dt, self.pos_star, self.vel_star)
+                self.g[0], self.g[1], dt, self.theta, self.vel_star, self.pos_star)
+        self._set_boundaries(t + self.theta * dt, self.pos_star, self.vel_star, t_vel=t + dt)
+        if self.plate is not None:
+            self._plate_predict(dt)
         # Walls show the fluid the intermediate velocity that their mirrored (hydrostatic in the
         # wall frame) pressure will correct back to the wall velocity, so that water at rest on
         # a wall is a discrete solution and only relative motion creates a divergence.
@@ -147,11 +236,17 @@ class ISPHStep:
         t2 = time.perf_counter()
         A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
                         self.g, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
-                        s.density_relaxation)
+                        s.density_relaxation,
+                        surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
+                        if s.surface_pressure == "offset" else None)
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        x0 = np.where(p.surface[:nf] == 1, 0.0, p.pressure[:nf])
+        x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf])
         pres, info = self.solver.solve(A, b, x0)
+        iterations = info.iterations
+        if self.plate is not None:
+            pres, extra = self._plate_solve(A, b, pres, dt, nbrs, dwr)
+            iterations += extra
         p.pressure[:nf] = pres
         tm["pressure_solve"] = time.perf_counter() - t3
 
@@ -167,8 +262,12 @@ class ISPHStep:
                   SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
                   self.normal, self.shift)
             p.pos[:nf] += self.shift
+        if self.plate is not None:
+            a, b = self.plate_range
+            p.pos[a:b] = self.plate.positions()
+            p.vel[a:b] = self.plate.velocities()
         tm["corrector"] = time.perf_counter() - t4
         tm["total"] = time.perf_counter() - t0
-        self.stats = StepStats(dt=dt, iterations=info.iterations, residual=info.residual,
+        self.stats = StepStats(dt=dt, iterations=iterations, residual=info.residual,
                                rebuilt=info.rebuilt, n_pairs=nbrs.n_pairs, timings=tm)
         return self.stats

@@ -1,0 +1,108 @@
+"""Fluid-plate interaction kernels: the pair forces on the plate and how the pressure solve
+depends on the plate's acceleration (for the added-mass coupling in :mod:`.plate`).
+
+Plate particles are boundary particles: in the pressure solve each one shows a fluid neighbour
+i the mirrored pressure p_ij = p_i + rho0 (g - a_j) . (r_j - r_i) (a Neumann condition, as for
+walls and the paddle; :func:`..isph.pairs.mirrored_wall_pressure`).
+
+Force on plate particle j: the sum over its fluid neighbours of the symmetric (momentum
+conserving) SPH pair force, pressure and viscous,
+
+    f_j = sum_i V_i V_j (p_i + p_ij) grad_i W_ij  -  m_i (viscous acceleration of i due to j).
+
+The symmetric form is used here because, summed over the fluid beside a boundary, it tends to
+the surface integral of p n (for two half-spaces sum_i sum_j V_i V_j grad W -> n/2 per unit
+area), so the plate feels its buoyancy and the water on top of it. The difference-form gradient
+that the fluid uses is blind to p_i near a boundary (only p_ij - p_i enters), so its reaction
+would not be the pressure force.
+
+Both the pair force and the PPE right-hand side are affine in the plate's generalised
+acceleration qdd (plate particle accelerations a_j = Phi_j qdd + known): the PPE rows of fluid
+beside the plate change by B qdd with
+
+    B_ik = sum_{j in plate} c_ij rho0 (r_j - r_i) . Phi_jk,
+
+and the generalised force Q_k = sum_j Phi_jk . f_j changes by -rho0 (r_j - r_i) . Phi_jm per
+unit qdd_m through p_ij. This is what lets the plate's added mass be computed from the solve.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ..isph.pairs import ppe_coefficient, viscous_pair
+from ..kernels import kernel_dwdr
+
+
+@njit(parallel=True, cache=True)
+def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offsets, indices, h,
+                      kernel_id, vol, rho0, gx, gy, wall_acc, nu, nu_eff, force_out):
+    """force_out[j - plate_start] = pair force of the fluid on plate particle j (pressure +
+    viscous). With gx = gy = 0, nu = 0 and the acceleration and pressure of a perturbation, it
+    gives the linear part only (used for the added mass)."""
+    eps2 = (1e-3 * h) ** 2
+    for jj in prange(plate_end - plate_start):
+        j = plate_start + jj
+        fx = 0.0
+        fy = 0.0
+        for s in range(offsets[j], offsets[j + 1]):
+            i = indices[s]
+            if i >= n_fluid:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            r = math.sqrt(r2)
+            dw = kernel_dwdr(r, h, kernel_id)
+            if dw == 0.0:
+                continue
+            # p_ij mirrored from p_i across the plate, in the plate's accelerating frame
+            p_mirror = pressure[i] + rho0 * ((gx - wall_acc[j, 0]) * (-rx) + (gy - wall_acc[j, 1]) * (-ry))
+            c = vol * vol * (pressure[i] + p_mirror) * dw / r
+            fx += c * rx
+            fy += c * ry
+            if nu > 0.0:
+                vx, vy = viscous_pair(vol, nu_eff[i], nu, r2, eps2, r * dw, vel[i, 0] - vel[j, 0],
+                                      vel[i, 1] - vel[j, 1])
+                fx -= rho0 * vol * vx
+                fy -= rho0 * vol * vy
+        force_out[jj, 0] = fx
+        force_out[jj, 1] = fy
+
+
+@njit(parallel=True, cache=True)
+def rhs_sensitivity(pos, n_fluid, plate_start, plate_end, offsets, indices, dwr, surface, rho_star,
+                    rho0, mass, h, phi, out):
+    """out[i, k] = d(PPE right-hand side of row i) / d qdd_k (zero on Dirichlet rows).
+
+    phi: (n_plate, n_dof, 2), the plate particle acceleration per unit generalised acceleration.
+    """
+    eps2 = (1e-3 * h) ** 2
+    n_dof = phi.shape[1]
+    for i in prange(n_fluid):
+        for k in range(n_dof):
+            out[i, k] = 0.0
+        if surface[i] == 1:
+            continue
+        for s in range(offsets[i], offsets[i + 1]):
+            j = indices[s]
+            if j < plate_start or j >= plate_end:
+                continue
+            rx = pos[j, 0] - pos[i, 0]
+            ry = pos[j, 1] - pos[i, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, r2 * dwr[s])
+            jj = j - plate_start
+            for k in range(n_dof):
+                out[i, k] += c * rho0 * (rx * phi[jj, k, 0] + ry * phi[jj, k, 1])
+
+
+def generalised(force: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Q_k = sum_j Phi_jk . f_j."""
+    return np.einsum("jkd,jd->k", phi, force)
