@@ -1,4 +1,9 @@
-"""The `overwash` command line: run a case, print wave-maker theory."""
+"""The `overwash` command line: run and resume cases, look at results, validate, theory.
+
+Exit statuses (docs/guide.md): 0 done, 2 bad input, 3 diverged (non-finite values or a pressure
+solve that did not converge), 4 too many particles left the domain, 5 the time step collapsed,
+130 SIGINT and 143 SIGTERM (a checkpoint was written first; `overwash resume` continues).
+"""
 from __future__ import annotations
 
 import sys
@@ -31,7 +36,7 @@ def run(
 ):
     """Run a case and write its run directory."""
     from .case import CaseError, load_case
-    from .simulation import RunStopped, Simulation, new_run_dir
+    from .simulation import Simulation, new_run_dir
 
     path = case if case is not None else default_case_path()
     try:
@@ -45,16 +50,96 @@ def run(
         _fail(f"{path}: geometry: {exc}")
     typer.echo(f"case {c.name}: {sim.particles.n} particles ({sim.particles.n_fluid} fluid), "
                f"dx = {c.resolution.dx} m -> {run_dir}")
+    _run_to_end(sim)
+
+
+def _run_to_end(sim, end_time: float | None = None) -> None:
+    from .simulation import RunStopped
+
     try:
-        s = sim.run()
+        s = sim.run(end_time)
     except RunStopped as exc:
         _fail(f"run stopped: {exc}", exc.exit_code)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # a second Ctrl-C: no checkpoint, but the time series
         sim.write_timeseries()
-        _fail("interrupted; output up to now is in " + str(run_dir), 130)
+        _fail("interrupted; output up to now is in " + str(sim.run_dir), 130)
     typer.echo(f"done: {s.steps} steps to t = {s.time:.3f} s in {s.wall_time:.1f} s "
                f"({s.particle_steps_per_s:.3g} particle-steps/s, mean dt {s.mean_dt:.2e} s, "
-               f"mean PPE iterations {s.mean_iterations:.1f}); output in {run_dir}")
+               f"mean PPE iterations {s.mean_iterations:.1f}); output in {sim.run_dir}")
+
+
+@app.command()
+def resume(
+    run_dir: Path = typer.Argument(..., help="run directory with checkpoints/"),
+    end_time: Optional[float] = typer.Option(None, "--end-time", help="new end time [s] (default: the case's)"),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar"),
+):
+    """Continue a run from its newest valid checkpoint, appending to its output."""
+    from .case import CaseError
+    from .checkpoint import CheckpointError
+    from .simulation import Simulation
+
+    if not run_dir.is_dir():
+        _fail(f"{run_dir}: not a run directory")
+    if end_time is not None and not end_time > 0:
+        _fail(f"--end-time: must be positive, got {end_time}")
+    try:
+        sim = Simulation.resume(run_dir, end_time=end_time, progress=progress)
+    except (CheckpointError, CaseError) as exc:
+        _fail(str(exc))
+    end = sim.case.time.end_time
+    if sim.t >= end - 1e-12:
+        typer.echo(f"nothing to do: the run is at t = {sim.t:.6g} s, end time {end:g} s "
+                   f"(use --end-time to go further)")
+        return
+    typer.echo(f"case {sim.case.name}: resuming at t = {sim.t:.6g} s, step {sim.iteration}, "
+               f"to t = {end:g} s -> {run_dir}")
+    _run_to_end(sim)
+
+
+@app.command()
+def info(run_dir: Path = typer.Argument(..., help="run directory")):
+    """Print a run's case, progress, last checkpoint and guard state."""
+    from .results import RunError, info_text
+
+    try:
+        typer.echo(info_text(run_dir))
+    except RunError as exc:
+        _fail(str(exc))
+
+
+@app.command()
+def plot(run_dir: Path = typer.Argument(..., help="run directory"),
+         dpi: int = typer.Option(100, "--dpi", help="resolution of the PNG files")):
+    """Draw the gauge/probe time series and particle snapshots as PNG files in RUN/figures/."""
+    from .results import RunError, plot_run
+
+    if dpi < 10:
+        _fail(f"--dpi: must be at least 10, got {dpi}")
+    try:
+        paths = plot_run(run_dir, dpi=dpi)
+    except RunError as exc:
+        _fail(str(exc))
+    for p in paths:
+        typer.echo(str(p))
+
+
+@app.command()
+def animate(run_dir: Path = typer.Argument(..., help="run directory"),
+            colour: str = typer.Option("speed", "--colour", help="'speed' or 'pressure'"),
+            fps: int = typer.Option(10, "--fps", help="frames per second")):
+    """Write an MP4 (GIF where no ffmpeg is installed) of the particle snapshots."""
+    from .results import RunError, animate_run
+
+    if colour not in ("speed", "pressure"):
+        _fail(f"--colour: must be 'speed' or 'pressure', got {colour!r}")
+    if fps < 1:
+        _fail(f"--fps: must be at least 1, got {fps}")
+    try:
+        path = animate_run(run_dir, colour=colour, fps=fps)
+    except RunError as exc:
+        _fail(str(exc))
+    typer.echo(str(path))
 
 
 @app.command()

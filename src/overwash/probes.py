@@ -92,13 +92,17 @@ class Probes:
         self.pressure: list[np.ndarray] = []
         self.paddle_x: list[float] = []
 
-    def sample(self, t: float, particles, paddle_x: float = np.nan) -> None:
+    def sample(self, t: float, particles, paddle_x: float = np.nan, active=None) -> None:
+        """Record every gauge and probe; `active` (fluid mask) leaves out removed particles."""
         c = self.case
         nf = particles.n_fluid
         pos = particles.pos[:nf]
+        fluid_p = particles.pressure[:nf]
+        if active is not None:
+            pos, fluid_p = pos[active], fluid_p[active]
         eta = np.array([surface_elevation(pos, x, c.resolution.dx, c.h, c.resolution.kernel)
                         for x in self.gauges]) - self.still_level
-        pr = np.array([probe_pressure(pos, particles.pressure[:nf], pt, c.fluid.density,
+        pr = np.array([probe_pressure(pos, fluid_p, pt, c.fluid.density,
                                       c.fluid.gravity, c.h, c.resolution.kernel)
                        for pt in self.points])
         self.time.append(t)

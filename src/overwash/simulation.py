@@ -1,16 +1,22 @@
-"""The Simulation owns the time loop, the probes, the writers and the guards.
+"""The Simulation owns the time loop, the probes, the writers, the guards and the checkpoints.
 
     sim = Simulation(case, run_dir)
     sim.run()
+    sim = Simulation.resume(run_dir)     # from the newest valid checkpoint
+    sim.run()
 
 Each pass: choose dt (adaptive limits, or fixed), advance the ISPH step, then let the guards
-and every scheduled action (probes, snapshots, time-series flush) look at the new state.
-A guard that trips stops the run with a one-line diagnostic and leaves all output written
-before it intact.
+and every scheduled action (probes, snapshots, time-series flush, checkpoint) look at the new
+state. A guard that trips stops the run with a one-line diagnostic and leaves all output
+written before it intact; checkpoints are written only right after the guards passed, so the
+last one is always good. SIGTERM and SIGINT finish the current step, write a checkpoint and the
+time series, and stop with exit status 143 or 130.
 """
 from __future__ import annotations
 
+import json
 import logging
+import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,10 +24,13 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from . import checkpoint as ckpt
 from .bodies.paddle import PaddleMotion
 from .case.schema import Case
 from .case.toml_out import dumps_toml
 from .geometry import build_particles
+from .guards import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_DT_COLLAPSED, EXIT_ESCAPED, EXIT_OK,
+                     EXIT_SIGINT, EXIT_SIGTERM, Guards, RunStopped)
 from .io.atomic import atomic_write_text
 from .io.timeseries import write_timeseries
 from .io.vtk import PVDSeries, write_vtu
@@ -32,18 +41,9 @@ from .schedules import TimeInterval
 
 log = logging.getLogger("overwash")
 
-EXIT_OK = 0
-EXIT_BAD_INPUT = 2
-EXIT_DIVERGED = 3
-EXIT_ESCAPED = 4
-
-
-class RunStopped(RuntimeError):
-    """A guard stopped the run; .exit_code says which."""
-
-    def __init__(self, message: str, exit_code: int):
-        super().__init__(message)
-        self.exit_code = exit_code
+__all__ = ["EXIT_OK", "EXIT_BAD_INPUT", "EXIT_DIVERGED", "EXIT_ESCAPED", "EXIT_DT_COLLAPSED",
+           "EXIT_SIGINT", "EXIT_SIGTERM", "RunStopped", "RunSummary", "Simulation", "new_run_dir"]
+SIGNAL_EXIT = {signal.SIGINT: EXIT_SIGINT, signal.SIGTERM: EXIT_SIGTERM}
 
 
 @dataclass
@@ -68,35 +68,71 @@ def new_run_dir(base: Path, name: str) -> Path:
 
 class Simulation:
     def __init__(self, case: Case, run_dir: Path | str, progress: bool = True,
-                 escape_fraction: float = 0.01):
+                 escape_fraction: float | None = None, _resume: dict | None = None):
         self.case = case
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.progress = progress
-        self.escape_fraction = escape_fraction
         self.particles = build_particles(case)
         pd = case.geometry.paddle
         self.paddle = PaddleMotion(pd) if pd is not None else None
         self.step = ISPHStep(case, self.particles, self.paddle)
         self.still_level = max(p[1] for r in case.geometry.fluid for p in r.polygon)
         self.probes = Probes(case, self.still_level)
+        self.guards = Guards(case, self.particles)
+        if escape_fraction is not None:
+            self.guards.escape_fraction = escape_fraction
         self.t = 0.0
         self.iteration = 0
         self.snapshot_count = 0
-        self._probe_schedule = TimeInterval(case.output.probe_interval)
-        self._snapshot_schedule = TimeInterval(case.output.snapshot_interval)
-        self._pvd = PVDSeries(self.run_dir / "snapshots", "particles") if case.output.snapshots else None
-        xmin, xmax, ymin, ymax = case.domain_bounds()
-        margin = 10 * case.h
-        self._bounds = (xmin - margin, xmax + margin, ymin - margin, ymax + 2.0)
+        self.state = "running"
+        o = case.output
+        self._probe_schedule = TimeInterval(o.probe_interval)
+        self._snapshot_schedule = TimeInterval(o.snapshot_interval)
+        self._checkpoint_schedule = (TimeInterval(o.checkpoint_interval)
+                                     if o.checkpoint_interval is not None else None)
         self._iters: list[int] = []
         self._dts: list[float] = []
+        self._last_checkpoint: tuple[int, float, str] | None = None
+        self._signal: int | None = None
         self._setup_logging()
-        atomic_write_text(self.run_dir / "case.toml", dumps_toml(case.model_dump(mode="json")))
+        self.case_toml = dumps_toml(case.model_dump(mode="json"))
+        atomic_write_text(self.run_dir / "case.toml", self.case_toml)
         p = self.particles
-        log.info("overwash %s: case %s, dx = %g m, h = %g m, %d particles (%d fluid, %d boundary)",
-                 __version__, case.name, case.resolution.dx, case.h, p.n, p.n_fluid,
-                 p.n - p.n_fluid)
+        if _resume is None:
+            # a fresh run into an old run directory: its checkpoints are not this run's
+            for f in ckpt.list_checkpoints(self.run_dir):
+                f.unlink()
+        else:
+            paddle_speed = self.step._paddle_speed_max  # for this case's (maybe later) end time
+            ckpt.restore(self, _resume)
+            self.step._paddle_speed_max = max(paddle_speed, self.step._paddle_speed_max)
+        self._pvd = None
+        if o.snapshots:
+            self._pvd = PVDSeries(self.run_dir / "snapshots", "particles",
+                                  resume=_resume is not None, until=self.t)
+            if _resume is not None:
+                self._drop_snapshots_after_checkpoint()
+        if _resume is None:
+            log.info("overwash %s: case %s, dx = %g m, h = %g m, %d particles (%d fluid, %d "
+                     "boundary)", __version__, case.name, case.resolution.dx, case.h, p.n,
+                     p.n_fluid, p.n - p.n_fluid)
+
+    @classmethod
+    def resume(cls, run_dir: Path | str, end_time: float | None = None,
+               progress: bool = True) -> "Simulation":
+        """Continue a run from its newest valid checkpoint (optionally to a new end time)."""
+        from .case.loader import loads_case
+
+        run_dir = Path(run_dir)
+        path, data = ckpt.newest_valid(run_dir)
+        case = loads_case(data["attrs"]["case_toml"], base_dir=run_dir,
+                          overrides={"time.end_time": end_time}, source=f"{path}: case")
+        sim = cls(case, run_dir, progress=progress, _resume=data)
+        sim._last_checkpoint = (sim.iteration, sim.t, path.name)
+        log.info("resumed from %s at t = %.6g s, step %d (end time %g s)", path.name, sim.t,
+                 sim.iteration, case.time.end_time)
+        return sim
 
     def _setup_logging(self):
         log.setLevel(logging.INFO)
@@ -104,17 +140,76 @@ class Simulation:
             if getattr(hd, "_overwash_run", False):
                 log.removeHandler(hd)
                 hd.close()
-        fh = logging.FileHandler(self.run_dir / "run.log")
+        fh = logging.FileHandler(self.run_dir / "run.log")  # appends: a resumed run goes on
         fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
         fh._overwash_run = True
         log.addHandler(fh)
+
+    # -- checkpoint state -------------------------------------------------------------------
+    def state_arrays(self) -> dict:
+        return {"iterations": np.asarray(self._iters, dtype=np.int64),
+                "dts": np.asarray(self._dts, dtype=np.float64),
+                "removed": self.guards.removed, "frozen_pos": self.guards.frozen_pos}
+
+    def state_scalars(self) -> dict:
+        return {"probe_actuations": self._probe_schedule.actuations,
+                "snapshot_actuations": self._snapshot_schedule.actuations,
+                "checkpoint_actuations": (self._checkpoint_schedule.actuations
+                                          if self._checkpoint_schedule else -1),
+                "last_check_iteration": self.guards.last_check_iteration}
+
+    def restore_state(self, attrs: dict, arrays: dict) -> None:
+        self.t = float(attrs["t"])
+        self.iteration = int(attrs["iteration"])
+        self.snapshot_count = int(attrs["snapshot_count"])
+        self._probe_schedule.actuations = int(attrs["probe_actuations"])
+        self._snapshot_schedule.actuations = int(attrs["snapshot_actuations"])
+        if self._checkpoint_schedule is not None and int(attrs["checkpoint_actuations"]) >= 0:
+            self._checkpoint_schedule.actuations = int(attrs["checkpoint_actuations"])
+        self.guards.last_check_iteration = int(attrs["last_check_iteration"])
+        self._iters = [int(x) for x in arrays["iterations"]]
+        self._dts = [float(x) for x in arrays["dts"]]
+        self.guards.removed[:] = arrays["removed"]
+        self.guards.frozen_pos = np.asarray(arrays["frozen_pos"]).reshape(-1, 2)
+
+    def _drop_snapshots_after_checkpoint(self):
+        # snapshots a killed run wrote after its checkpoint are written again (same names);
+        # remove them now so that a resume to an earlier end time leaves none behind
+        d = self.run_dir / "snapshots"
+        for f in d.glob("particles_*.vtu"):
+            try:
+                k = int(f.stem.split("_")[-1])
+            except ValueError:
+                continue
+            if k >= self.snapshot_count:
+                f.unlink(missing_ok=True)
+
+    def save_checkpoint(self, reason: str = "interval") -> Path:
+        path = ckpt.save(self, reason)
+        self._last_checkpoint = (self.iteration, self.t, path.name)
+        log.info("checkpoint %s at t = %.6g s, step %d (%s)", path.name, self.t, self.iteration,
+                 reason)
+        self.write_status()
+        return path
+
+    def write_status(self, exit_code: int | None = None, message: str = "") -> None:
+        """status.json: progress, last checkpoint and guard state (read by `overwash info`)."""
+        lc = self._last_checkpoint
+        st = {"case": self.case.name, "state": self.state, "t": self.t,
+              "end_time": self.case.time.end_time, "steps": self.iteration,
+              "exit_code": exit_code, "message": message,
+              "last_checkpoint": None if lc is None else {"step": lc[0], "t": lc[1], "file": lc[2]},
+              "snapshots": self.snapshot_count, "probe_samples": len(self.probes.time),
+              "guards": self.guards.summary(), "overwash_version": __version__}
+        atomic_write_text(self.run_dir / "status.json", json.dumps(st, indent=1) + "\n")
 
     # -- actions ----------------------------------------------------------------------------
     def paddle_x(self, t: float) -> float:
         return self.paddle.face_x(t) if self.paddle is not None else np.nan
 
     def sample_probes(self):
-        self.probes.sample(self.t, self.particles, self.paddle_x(self.t))
+        active = ~self.guards.removed if self.guards.n_removed else None
+        self.probes.sample(self.t, self.particles, self.paddle_x(self.t), active=active)
 
     def write_snapshot(self):
         if self._pvd is None:
@@ -122,10 +217,12 @@ class Simulation:
         p = self.particles
         name = f"particles_{self.snapshot_count:06d}.vtu"
         hyd = self.case.fluid.density * self.case.fluid.gravity * self.still_level
+        removed = np.zeros(p.n, dtype=bool)
+        removed[:p.n_fluid] = self.guards.removed
         write_vtu(self.run_dir / "snapshots" / name, p.pos,
                   {"velocity": p.vel, "pressure": p.pressure, "p_over_p_hyd": p.pressure / hyd,
                    "kind": p.kind.astype(np.int32), "free_surface": p.surface.astype(bool),
-                   "div_r": p.div_r}, time=self.t)
+                   "div_r": p.div_r, "removed": removed}, time=self.t)
         self._pvd.add(self.t, name)
         self.snapshot_count += 1
 
@@ -145,72 +242,108 @@ class Simulation:
 
     # -- guards -----------------------------------------------------------------------------
     def check(self):
-        p = self.particles
-        nf = p.n_fluid
-        if not (np.isfinite(p.pos[:nf]).all() and np.isfinite(p.vel[:nf]).all()
-                and np.isfinite(p.pressure[:nf]).all()):
-            bad = np.nonzero(~np.isfinite(p.vel[:nf]).all(axis=1) | ~np.isfinite(p.pressure[:nf]))[0]
-            where = p.pos[bad[0]] if len(bad) else p.pos[0]
-            raise RunStopped(f"non-finite velocity or pressure at t = {self.t:.6g} s, step "
-                             f"{self.iteration}, {len(bad)} particles, first near "
-                             f"({where[0]:.3f}, {where[1]:.3f}) m", EXIT_DIVERGED)
-        x0, x1, y0, y1 = self._bounds
-        out = ((p.pos[:nf, 0] < x0) | (p.pos[:nf, 0] > x1) | (p.pos[:nf, 1] < y0)
-               | (p.pos[:nf, 1] > y1))
-        n_out = int(out.sum())
-        if n_out > self.escape_fraction * nf:
-            raise RunStopped(f"{n_out} fluid particles ({100 * n_out / nf:.2f} %) left the domain "
-                             f"by t = {self.t:.6g} s, step {self.iteration}", EXIT_ESCAPED)
-        self.n_escaped = n_out
+        self.guards.check(self.t, self.iteration)
+
+    # -- signals ----------------------------------------------------------------------------
+    def _install_signals(self) -> dict:
+        def handler(signum, frame):
+            if self._signal is not None and signum == signal.SIGINT:
+                raise KeyboardInterrupt  # a second Ctrl-C: stop now, without a checkpoint
+            self._signal = signum
+
+        old = {}
+        try:
+            for s in (signal.SIGINT, signal.SIGTERM):
+                old[s] = signal.signal(s, handler)
+        except ValueError:  # not the main thread (e.g. a Dask worker): leave signals alone
+            pass
+        return old
+
+    def _on_signal(self):
+        name = signal.Signals(self._signal).name
+        self.check()
+        self.save_checkpoint(reason=name)
+        raise RunStopped(f"{name} received: checkpoint written at t = {self.t:.6g} s, step "
+                         f"{self.iteration}; continue with `overwash resume {self.run_dir}`",
+                         SIGNAL_EXIT[self._signal])
 
     # -- loop -------------------------------------------------------------------------------
     def run(self, end_time: float | None = None) -> RunSummary:
         end = self.case.time.end_time if end_time is None else end_time
-        if self.iteration == 0:
+        ci = self.case.output.check_interval
+        if self._probe_schedule.actuations == 0:  # a fresh run: record the initial state
             self.sample_probes()
             self._probe_schedule(self.t)
             self.write_snapshot()
             self._snapshot_schedule(self.t)
+            if self._checkpoint_schedule is not None:
+                self._checkpoint_schedule(self.t)  # nothing to save at t = 0
+        self.state = "running"
+        self.write_status()
         wall0 = time.perf_counter()
         steps0 = self.iteration
         progress = _Progress(end, self.particles.n) if self.progress else None
+        old_handlers = self._install_signals()
         try:
             while self.t < end - 1e-12:
+                if self._signal is not None:
+                    self._on_signal()
                 dt, limit = self.step.stable_dt()
+                self.guards.check_dt(dt, limit, self.t, self.iteration)
                 dt = min(dt, end - self.t)
                 try:
                     stats = self.step.advance(self.t, dt)
                 except PressureSolveError as exc:
+                    self.guards.state = "pressure solve failed"
                     raise RunStopped(f"{exc} at t = {self.t:.6g} s, step {self.iteration}",
                                      EXIT_DIVERGED) from None
                 self.t += dt
                 self.iteration += 1
                 self._iters.append(stats.iterations)
                 self._dts.append(dt)
-                self.check()
+                self.guards.freeze()
+                checked = self.iteration % ci == 0
+                if checked:
+                    self.check()
                 if self._probe_schedule(self.t):
                     self.sample_probes()
                 if self._snapshot_schedule(self.t):
                     self.write_snapshot()
                     self.write_timeseries()
+                if self._checkpoint_schedule is not None and self._checkpoint_schedule(self.t):
+                    if not checked:
+                        self.check()
+                    self.save_checkpoint()
                 if progress is not None:
                     progress.update(self.t, self.iteration, dt, stats.iterations)
                 if self.iteration % 200 == 0:
                     log.info("t = %.4f s, step %d, dt = %.3e s (%s), PPE iterations %d",
                              self.t, self.iteration, dt, limit, stats.iterations)
+            self.check()
+            if self._signal is not None:
+                self._on_signal()
         except RunStopped as exc:
             log.error("run stopped: %s", exc)
             self.write_timeseries()
+            self.state = "interrupted" if exc.exit_code in (EXIT_SIGINT, EXIT_SIGTERM) else "stopped"
+            self.write_status(exc.exit_code, str(exc))
             raise
         finally:
+            for s, h in old_handlers.items():
+                signal.signal(s, h)
             if progress is not None:
                 progress.close()
         self.write_timeseries()
+        if self._checkpoint_schedule is not None and (
+                self._last_checkpoint is None or self._last_checkpoint[0] != self.iteration):
+            self.save_checkpoint(reason="end")  # lets `overwash resume --end-time` extend it
         wall = time.perf_counter() - wall0
         steps = self.iteration - steps0
         rate = steps * self.particles.n / wall if wall > 0 else 0.0
         summary = RunSummary(steps, self.t, wall, rate, float(np.mean(self._dts or [0])),
                              float(np.mean(self._iters or [0])), self.run_dir)
+        self.state = "finished"
+        self.write_status(EXIT_OK)
         log.info("finished: %d steps to t = %.4f s in %.1f s wall, %.3g particle-steps/s, mean dt "
                  "%.3e s, mean PPE iterations %.1f", steps, self.t, wall, rate, summary.mean_dt,
                  summary.mean_iterations)

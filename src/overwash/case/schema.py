@@ -174,6 +174,11 @@ class Time(_Strict):
     force_number: Real = Field(0.25, gt=0, le=1.0, description="body-force limit dt <= c * sqrt(h / g)")
     max_dt: Real = Field(2.0e-3, gt=0, description="cap on the adaptive time step [s]")
     fixed_dt: Real | None = Field(None, gt=0, description="use this fixed step instead (the paper used 1e-5 s)")
+    min_dt: Real | None = Field(
+        1.0e-7, gt=0,
+        description="guard: stop the run (exit 5) when the adaptive step falls below this [s]; "
+        "a collapsing step means the run is blowing up; not applied to fixed_dt",
+    )
 
 
 class Solver(_Strict):
@@ -228,6 +233,22 @@ class Output(_Strict):
     probe_interval: Real = Field(0.01, gt=0, description="sampling interval of gauges and probes [s]")
     snapshot_interval: Real = Field(0.1, gt=0, description="interval of particle snapshots [s]")
     snapshots: Bool = Field(True, description="write ParaView particle snapshots")
+    checkpoint_interval: Real | None = Field(
+        None, gt=0,
+        description="write a restart checkpoint (HDF5, checkpoints/) every this many simulated "
+        "seconds, and at the end; none if omitted (SIGTERM/SIGINT still write one)",
+    )
+    checkpoints_kept: Int = Field(3, ge=1, description="number of newest checkpoints kept; older ones are deleted")
+    check_interval: Int = Field(
+        10, ge=1,
+        description="run the guards (non-finite values, particles leaving the domain) every this "
+        "many steps, and always before a checkpoint",
+    )
+    escape_fraction: Real = Field(
+        0.01, ge=0, le=1,
+        description="guard: stop the run (exit 4) once more than this fraction of the fluid "
+        "particles has left the domain (those that leave are removed and counted)",
+    )
 
 
 class Case(_Strict):

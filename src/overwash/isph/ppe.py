@@ -208,9 +208,38 @@ class PressureSolver:
         self.max_iterations = max_iterations
         self.rebuild_factor = rebuild_factor
         self._ml = None
+        self._ml_source = None  # the matrix the kept hierarchy was built from (checkpoints)
         self._fresh_iterations = None
         self._last_iterations = None
         self.setups = 0
+
+    # A checkpoint cannot hold the hierarchy itself (pyamg's smoothers are closures), but the
+    # hierarchy is a deterministic function of the matrix it was built from (the random start
+    # vector is seeded): keeping that matrix lets a resumed run rebuild the very same one.
+    def checkpoint_state(self) -> dict:
+        """Everything a resumed run needs to continue bit for bit: counters and the source matrix."""
+        st = {"fresh_iterations": -1 if self._fresh_iterations is None else self._fresh_iterations,
+              "last_iterations": -1 if self._last_iterations is None else self._last_iterations,
+              "setups": self.setups}
+        if self._ml is not None and self._ml_source is not None:
+            A = self._ml_source
+            st.update(A_data=A.data, A_indices=A.indices, A_indptr=A.indptr,
+                      A_shape=np.asarray(A.shape, dtype=np.int64))
+        return st
+
+    def restore_state(self, st: dict) -> None:
+        """Inverse of checkpoint_state (rebuilds the kept hierarchy from its source matrix)."""
+        if "A_data" in st:
+            A = sp.csr_matrix((st["A_data"], st["A_indices"], st["A_indptr"]),
+                              shape=tuple(int(v) for v in st["A_shape"]))
+            A.has_sorted_indices = True
+            self._hierarchy(A)
+        else:
+            self._ml = self._ml_source = None
+        fresh, last = int(st["fresh_iterations"]), int(st["last_iterations"])
+        self._fresh_iterations = None if fresh < 0 else fresh
+        self._last_iterations = None if last < 0 else last
+        self.setups = int(st["setups"])
 
     def _hierarchy(self, A):
         import pyamg
@@ -222,6 +251,7 @@ class PressureSolver:
         np.random.seed(12345)
         try:
             self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+            self._ml_source = A
         finally:
             np.random.set_state(state)
         self.setups += 1

@@ -1,0 +1,180 @@
+"""Restart checkpoints: the complete state of a Simulation in one HDF5 file.
+
+A checkpoint holds everything the next step depends on, so that a run resumed from it is
+identical bit for bit to one that never stopped:
+
+- ``particles/``: every per-particle array (positions, velocities, pressure (the pressure
+  solver's warm start), free-surface flags, div r, wall accelerations, ...);
+- ``step/``: every array and scalar of the ISPH step that persists between steps (effective
+  viscosity, which sets the next time step, the paddle particles' offset, u_max, ...). They are
+  collected generically from the step object, so a field added to the solver is saved too;
+  only the per-pair scratch buffer is left out (it is rewritten before it is read);
+- ``solver/``: the pressure solver's iteration counters and the matrix its multigrid hierarchy
+  was built from (the hierarchy is rebuilt from it on resume: pyamg's set-up is deterministic);
+- ``sim/``: time, step, schedule counters, per-step statistics, removed particles;
+- ``probes/``: the gauge and probe records so far;
+- the case itself as TOML text (attribute ``case_toml``).
+
+Files are ``checkpoints/checkpoint_<step>.h5``, written to a temporary name and renamed
+(io/atomic.py), so a kill mid-write never leaves a half file under the real name. Every
+dataset carries a Fletcher-32 checksum and the file a ``complete`` flag written last;
+`newest_valid` skips a file that fails either (a damaged disk, a file truncated by hand).
+"""
+from __future__ import annotations
+
+import dataclasses
+import logging
+import re
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("overwash")
+
+FORMAT_VERSION = 1
+PATTERN = re.compile(r"^checkpoint_(\d+)\.h5$")
+# ISPHStep attributes that are scratch space rewritten before they are read in every step
+STEP_SCRATCH = {"_dwr"}
+
+
+class CheckpointError(RuntimeError):
+    """No usable checkpoint (one line, names the run directory)."""
+
+
+def checkpoint_dir(run_dir: Path) -> Path:
+    return Path(run_dir) / "checkpoints"
+
+
+def list_checkpoints(run_dir: Path) -> list[Path]:
+    """Checkpoint files of a run, oldest first (temporary files of a killed write excluded)."""
+    d = checkpoint_dir(run_dir)
+    if not d.is_dir():
+        return []
+    found = [(int(m.group(1)), f) for f in d.iterdir() if (m := PATTERN.match(f.name))]
+    return [f for _, f in sorted(found)]
+
+
+def _step_state(step) -> tuple[dict, dict]:
+    arrays, scalars = {}, {}
+    for k, v in vars(step).items():
+        if k in STEP_SCRATCH:
+            continue
+        if isinstance(v, np.ndarray):
+            arrays[k] = v
+        elif isinstance(v, (bool, int, float, np.integer, np.floating)):
+            scalars[k] = v
+    return arrays, scalars
+
+
+def _write_group(g, arrays: dict) -> None:
+    for k, v in arrays.items():
+        v = np.asarray(v)
+        if v.size == 0 or v.ndim == 0:
+            g.create_dataset(k, data=v)
+        else:
+            g.create_dataset(k, data=v, chunks=True, fletcher32=True)
+
+
+def _read_group(g) -> dict:
+    return {k: g[k][()] for k in g}
+
+
+def save(sim, reason: str = "interval") -> Path:
+    """Write a checkpoint of `sim` atomically, then delete all but the newest kept ones."""
+    import h5py
+
+    from . import __version__
+    from .io.atomic import atomic_path
+
+    d = checkpoint_dir(sim.run_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / f"checkpoint_{sim.iteration:09d}.h5"
+    p = sim.particles
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            f.attrs.update(format_version=FORMAT_VERSION, overwash_version=__version__,
+                           t=sim.t, iteration=sim.iteration, reason=reason,
+                           snapshot_count=sim.snapshot_count, case_toml=sim.case_toml,
+                           n_fluid=p.n_fluid, n=p.n)
+            part = {fl.name: getattr(p, fl.name) for fl in dataclasses.fields(p)
+                    if isinstance(getattr(p, fl.name), np.ndarray)}
+            _write_group(f.create_group("particles"), part)
+            arrays, scalars = _step_state(sim.step)
+            g = f.create_group("step")
+            _write_group(g, arrays)
+            g.attrs.update(scalars)
+            _write_group(f.create_group("solver"), sim.step.solver.checkpoint_state())
+            t, eta, pr, px = sim.probes.as_arrays()
+            _write_group(f.create_group("probes"), {"time": t, "eta": eta, "pressure": pr,
+                                                    "paddle_x": px})
+            _write_group(f.create_group("sim"), sim.state_arrays())
+            f.attrs.update(sim.state_scalars())
+            f.attrs["complete"] = 1  # last: a file without it was not finished
+    kept = sim.case.output.checkpoints_kept
+    for old in list_checkpoints(sim.run_dir)[:-kept]:
+        old.unlink(missing_ok=True)
+    return path
+
+
+def read(path: Path) -> dict:
+    """Read a whole checkpoint into memory; raises on a damaged or incomplete file."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if int(f.attrs.get("complete", 0)) != 1:
+            raise ValueError("incomplete (no 'complete' flag)")
+        if int(f.attrs["format_version"]) != FORMAT_VERSION:
+            raise ValueError(f"format version {f.attrs['format_version']}, expected {FORMAT_VERSION}")
+        data = {"attrs": {k: (v.item() if isinstance(v, np.generic) else v)
+                          for k, v in f.attrs.items()}}
+        for name in ("particles", "step", "solver", "probes", "sim"):
+            data[name] = _read_group(f[name])  # reading checks every dataset's checksum
+        data["step_scalars"] = {k: (v.item() if isinstance(v, np.generic) else v)
+                                for k, v in f["step"].attrs.items()}
+    return data
+
+
+def newest_valid(run_dir: Path) -> tuple[Path, dict]:
+    """The newest checkpoint that reads back whole; damaged ones are skipped with a warning."""
+    files = list_checkpoints(run_dir)
+    if not files:
+        raise CheckpointError(f"{run_dir}: no checkpoint in {checkpoint_dir(run_dir)}")
+    for path in reversed(files):
+        try:
+            return path, read(path)
+        except Exception as exc:  # noqa: BLE001 - any failure to read means: not usable
+            msg = f"skipping damaged checkpoint {path.name}: {exc}".replace("\n", " ")
+            log.warning(msg)
+            print(f"warning: {msg}")
+    raise CheckpointError(f"{run_dir}: none of the {len(files)} checkpoints can be read")
+
+
+def restore(sim, data: dict) -> None:
+    """Put the state of a checkpoint (from `read`) into a freshly built Simulation."""
+    p = sim.particles
+    a = data["attrs"]
+    if int(a["n"]) != p.n or int(a["n_fluid"]) != p.n_fluid:
+        raise CheckpointError(f"checkpoint has {a['n']} particles ({a['n_fluid']} fluid), the "
+                              f"case builds {p.n} ({p.n_fluid}): not the same case")
+    for k, v in data["particles"].items():
+        _assign(p, k, v)
+    for k, v in data["step"].items():
+        _assign(sim.step, k, v)
+    for k, v in data["step_scalars"].items():
+        setattr(sim.step, k, v)
+    sim.step.solver.restore_state(data["solver"])
+    pr = data["probes"]
+    sim.probes.time = [float(x) for x in pr["time"]]
+    sim.probes.eta = list(np.asarray(pr["eta"]))
+    sim.probes.pressure = list(np.asarray(pr["pressure"]))
+    sim.probes.paddle_x = [float(x) for x in pr["paddle_x"]]
+    sim.restore_state(a, data["sim"])
+
+
+def _assign(obj, name: str, value: np.ndarray) -> None:
+    # in place where possible: other objects may hold a reference to the same array
+    cur = getattr(obj, name, None)
+    if isinstance(cur, np.ndarray) and cur.shape == value.shape and cur.dtype == value.dtype:
+        cur[...] = value
+    else:
+        setattr(obj, name, np.array(value))
