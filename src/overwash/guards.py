@@ -81,7 +81,12 @@ class Guards:
                              f"{i} ({speed[i] if nf else 0:.3g} m/s) near ({x:.3f}, {y:.3f}) m",
                              EXIT_DT_COLLAPSED)
 
-    def check(self, t: float, iteration: int) -> None:
+    def check(self, t: float, iteration: int, remove: bool = True) -> None:
+        """Stop on non-finite values; remove particles that left (unless `remove` is False).
+
+        A checkpoint forced by a signal checks with remove=False: removing particles at a step
+        where an uninterrupted run would not would make the resumed run differ from it.
+        """
         p = self.p
         nf = p.n_fluid
         self.last_check_iteration = iteration
@@ -95,6 +100,8 @@ class Guards:
                 raise RunStopped(f"non-finite {name} at t = {t:.6g} s, step {iteration}: "
                                  f"{len(bad)} fluid particles, first {bad[0]} "
                                  f"{_where(p.pos[bad[0]])}", EXIT_DIVERGED)
+        if not remove:
+            return
         x0, x1, y0, y1 = self.bounds
         pos = p.pos[:nf]
         out = active & ((pos[:, 0] < x0) | (pos[:, 0] > x1) | (pos[:, 1] < y0) | (pos[:, 1] > y1))

@@ -261,7 +261,7 @@ class Simulation:
 
     def _on_signal(self):
         name = signal.Signals(self._signal).name
-        self.check()
+        self.guards.check(self.t, self.iteration, remove=False)
         self.save_checkpoint(reason=name)
         raise RunStopped(f"{name} received: checkpoint written at t = {self.t:.6g} s, step "
                          f"{self.iteration}; continue with `overwash resume {self.run_dir}`",
