@@ -5,7 +5,8 @@
 Runs cases/still_water.toml (1 m deep) and checks at the end: bottom pressure within 1.5 % of
 rho g d (pressure probe on the bottom at mid-tank), a linear pressure profile (probes at four
 depths against rho g (d - y)), no particle lost, and the largest speed below 1 % of sqrt(g d).
-Prints one line per check and ends with `still_water_pass=<True|False>`.
+Prints one line per check and ends with `still_water_pass=<True|False>`. The measurement is
+overwash.validate.still_water, which `overwash validate` runs too.
 """
 from __future__ import annotations
 
@@ -13,39 +14,13 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(dx: float, end_time: float, out: Path, progress: bool = False) -> dict:
-    from overwash.case import load_case
-    from overwash.simulation import Simulation
+    from overwash.validate import still_water
 
-    case = load_case(ROOT / "cases" / "still_water.toml",
-                     overrides={"resolution.dx": dx, "time.end_time": end_time})
-    sim = Simulation(case, out, progress=progress)
-    n0 = sim.particles.n_fluid
-    sim.run()
-    p = sim.particles
-    nf = p.n_fluid
-    rho, g = case.fluid.density, case.fluid.gravity
-    d = sim.still_level
-    t, _, pr, _ = sim.probes.as_arrays()
-    # the probes' mean over the last 0.5 s: pressure noise is high-frequency
-    last = t >= t[-1] - 0.5
-    probes = sim.probes.points
-    p_mean = np.nanmean(pr[last], axis=0)
-    p_theory = rho * g * (d - probes[:, 1])
-    bottom = int(np.argmin(probes[:, 1]))
-    slope, intercept = np.polyfit(probes[:, 1], p_mean, 1)
-    speed = float(np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max())
-    inside = ((p.pos[:nf, 0] > -0.01) & (p.pos[:nf, 0] < 2.01) & (p.pos[:nf, 1] > -0.01))
-    return dict(dx=dx, end_time=sim.t, n_fluid=nf, lost=int(n0 - inside.sum()),
-                bottom_rel_error=float(p_mean[bottom] / p_theory[bottom] - 1),
-                profile_slope_rel_error=float(-slope / (rho * g) - 1),
-                profile_max_rel_error=float(np.max(np.abs(p_mean / p_theory - 1))),
-                max_speed=speed, max_speed_over_sqrt_gd=speed / np.sqrt(g * d))
+    return still_water(dx, end_time, out, progress=progress)
 
 
 def main(argv=None):

@@ -12,7 +12,7 @@ measured height (raschii), and the paper's figures, draws the free surface at t 
 coloured by u, v and P/P_hyd (Figs. 2-3), and ends with `small_amplitude_max_rel_error=<x>`.
 
     python validation/waves.py --dx 0.01              # the full check
-    python validation/waves.py --dx 0.04 --quick      # a coarse smoke version (CI)
+    overwash validate --quick                         # a coarse smoke version (CI)
 """
 from __future__ import annotations
 
@@ -26,88 +26,22 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
-CASES = {
-    "wave_T1.2": dict(period=1.2, stroke=0.1, paper=(2.35, 0.187)),
-    "wave_T1.5": dict(period=1.5, stroke=0.1, paper=(3.38, 0.159)),
-    "wave_T1.2_small": dict(period=1.2, stroke=0.01, paper=None),
-    "wave_T1.5_small": dict(period=1.5, stroke=0.01, paper=None),
-}
-DEPTH = 1.0
-BEACH_TOE = 5.0
-GAUGES = [1.0, 1.5, 2.0, 2.5]  # measuring gauges: clear of the paddle's evanescent modes
+from overwash.validate import (  # noqa: E402 - the shared measurement code
+    BEACH_TOE, DEPTH, GAUGES, WAVE_CASES as CASES, analyse_wave, simulate_wave, snapshot_at, window)
 
-
-def window(period, cg, x_first, x_last, transient_periods, end):
-    t0 = x_last / cg + transient_periods * period
-    t1 = (2 * BEACH_TOE - x_last) / cg  # earliest return of a reflection to the nearest gauge
-    t1 = min(t1, (2 * BEACH_TOE - x_first) / cg, end)
-    n = int(np.floor((t1 - t0) / period))
-    if n < 1:
-        return t0, t0 + period, 1
-    return t1 - n * period, t1, n
+__all__ = ["BEACH_TOE", "DEPTH", "GAUGES", "CASES", "snapshot_at", "window", "simulate",
+           "analyse", "figure", "main"]
 
 
 def simulate(name, spec, dx, out, max_dt, max_end_periods=None):
-    """Run one case into out/name; snapshots every T/2 (so t = 3.5 T is one of them)."""
-    from overwash.case import load_case
-    from overwash.simulation import Simulation
-    from overwash.theory import group_velocity
-
-    T = spec["period"]
-    cg = group_velocity(T, DEPTH)
-    t_end = max((2 * BEACH_TOE - GAUGES[0]) / cg + 0.05, 3.5 * T + 0.05)
-    if max_end_periods is not None:
-        t_end = min(t_end, max(max_end_periods, 3.5) * T + 0.05)
-    case = load_case(ROOT / "cases" / f"{name}.toml",
-                     overrides={"resolution.dx": dx, "time.end_time": t_end, "time.max_dt": max_dt,
-                                "output.gauges": GAUGES, "output.snapshot_interval": T / 2})
-    sim = Simulation(case, out / name, progress=False)
-    wall0 = time.perf_counter()
-    summary = sim.run()
-    return dict(n=sim.particles.n, steps=sim.iteration, wall_time=time.perf_counter() - wall0,
-                mean_dt=summary.mean_dt, mean_iterations=summary.mean_iterations)
-
-
-def snapshot_at(run_dir: Path, t_target: float):
-    from overwash.io.vtk import read_pvd, read_vtu
-
-    recs = read_pvd(run_dir / "snapshots" / "particles.pvd")
-    t, f = min(recs, key=lambda r: abs(r[0] - t_target))
-    pos, data = read_vtu(run_dir / "snapshots" / f)
-    return t, pos[:, :2], data
+    """Run one case into out/name (overwash.validate.simulate_wave, on cases/<name>.toml)."""
+    return simulate_wave(name, dx, out, max_dt=max_dt, max_end_periods=max_end_periods,
+                         case_file=ROOT / "cases" / f"{name}.toml")
 
 
 def analyse(name, spec, run_dir: Path, transient):
-    """Measure A and lambda from a finished run directory (gauges + the t = 3.5 T snapshot)."""
-    import xarray as xr
-
-    from overwash.analysis import (crest_to_trough_amplitude, harmonic_fit, wavelength_from_phase,
-                                   wavelength_from_profile)
-    from overwash.case import load_case
-    from overwash.probes import surface_elevation
-    from overwash.theory import group_velocity
-
-    T = spec["period"]
-    case = load_case(run_dir / "case.toml")
-    dx = case.resolution.dx
-    with xr.open_dataset(run_dir / "timeseries.nc") as ds:
-        t = ds["time"].values
-        eta = ds["eta"].values
-        xs_g = ds["gauge_x"].values
-    cg = group_velocity(T, DEPTH)
-    w0, w1, nper = window(T, cg, xs_g[0], xs_g[-1], transient, t[-1])
-    amps = [crest_to_trough_amplitude(t, eta[:, g], T, w0, w1) for g in range(len(xs_g))]
-    harm = [harmonic_fit(t, eta[:, g], T, w0, w1, trend=True)[0] for g in range(len(xs_g))]
-    lam_phase = wavelength_from_phase(xs_g, t, eta.T, T, w0, w1, trend=True)
-    ts, pos, data = snapshot_at(run_dir, 3.5 * T)
-    fluid = pos[data["kind"] == 0]
-    xs = np.arange(0.5, 6.5, dx / 2)
-    profile = np.array([surface_elevation(fluid, x, dx, case.h, case.resolution.kernel)
-                        for x in xs]) - DEPTH
-    lam_profile = wavelength_from_profile(xs, np.nan_to_num(profile), crossings="both")
-    return dict(name=name, period=T, stroke=spec["stroke"], dx=dx, window=(w0, w1, nper),
-                amplitudes=amps, A=float(np.mean(amps)), A_harmonic=float(np.mean(harm)),
-                lam_phase=lam_phase, lam_profile=lam_profile, t_profile=ts), (ts, pos, data), case
+    """Measure A and lambda from a finished run directory (overwash.validate.analyse_wave)."""
+    return analyse_wave(name, run_dir, transient)
 
 
 def figure(snapshot, case, T, path):
@@ -153,7 +87,7 @@ def main(argv=None):
                     help="stop each run after this many periods (>= 3.5; default: until a "
                          "beach reflection could reach the gauges)")
     a = ap.parse_args(argv)
-    from overwash.theory import NoSteadyWave, piston_amplitude, stream_function_wavelength, wavelength
+    from overwash.theory import NoSteadyWave, stream_function_wavelength
 
     a.out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -164,16 +98,12 @@ def main(argv=None):
             run = simulate(name, spec, a.dx, a.out, a.max_dt, a.max_end_periods)
         res, snap, case = analyse(name, spec, a.out / name, a.transient_periods)
         res.update(run)
-        T, S = spec["period"], spec["stroke"]
-        res["lam_linear"] = wavelength(T, DEPTH)
-        res["A_linear"] = piston_amplitude(T, DEPTH, S)
+        T = spec["period"]
         try:
             res["lam_nonlinear"] = stream_function_wavelength(T, DEPTH, 2 * res["A"])
         except NoSteadyWave:
             res["lam_nonlinear"] = None
         res["paper"] = spec["paper"]
-        res["err_lam"] = res["lam_phase"] / res["lam_linear"] - 1
-        res["err_A"] = res["A"] / res["A_linear"] - 1
         fig = a.out / f"{name}_t3.5T.png"
         figure(snap, case, T, fig)
         if a.figures:

@@ -143,6 +143,25 @@ def animate(run_dir: Path = typer.Argument(..., help="run directory"),
 
 
 @app.command()
+def validate(
+    quick: bool = typer.Option(False, "--quick", help="coarse version (dx = 0.05 m, about a minute) with wider tolerances"),
+    out: Path = typer.Option(Path("runs/validation"), "--out", help="where the validation runs go"),
+):
+    """Run the validation checks and print one table; exit 0 only if every check passes."""
+    from .simulation import RunStopped
+    from .validate import format_table, run_validation
+
+    try:
+        checks = run_validation(out / ("quick" if quick else "full"), quick=quick,
+                                log=lambda m: typer.echo(m, err=True))
+    except RunStopped as exc:
+        _fail(f"a validation run stopped: {exc}", 1)
+    typer.echo(format_table(checks))
+    if not all(c.passed for c in checks):
+        raise typer.Exit(1)
+
+
+@app.command()
 def theory(
     period: float = typer.Option(..., "--period", help="wave period T [s]"),
     depth: float = typer.Option(..., "--depth", help="still-water depth d [m]"),

@@ -1,0 +1,253 @@
+"""The project's validation checks, shared by `overwash validate` and the scripts in validation/.
+
+Two families:
+
+- still water (cases still_water): hydrostatic pressure at the bottom and its gradient, a
+  quiet tank (largest speed), no particle lost;
+- waves (the paper's basin, small stroke S = 0.01 m): amplitude A and wavelength lambda at the
+  gauges against linear piston wave-maker theory (Eqs. 4-5).
+
+`overwash validate` runs them at the documented resolution (dx = 0.02 m for still water,
+dx = 0.01 m for the waves, about an hour here); `--quick` runs the same checks at dx = 0.05 m
+with tolerances widened to what that resolution can honestly deliver (see QUICK below and
+docs/validation.md): it is a smoke test that the solver and the measuring chain still agree
+with theory to within coarse-resolution errors, not a convergence claim.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from importlib.resources import files
+from pathlib import Path
+
+import numpy as np
+
+DEPTH = 1.0
+BEACH_TOE = 5.0
+GAUGES = [1.0, 1.5, 2.0, 2.5]  # measuring gauges: clear of the paddle's evanescent modes
+WAVE_CASES = {
+    "wave_T1.2": dict(period=1.2, stroke=0.1, paper=(2.35, 0.187)),
+    "wave_T1.5": dict(period=1.5, stroke=0.1, paper=(3.38, 0.159)),
+    "wave_T1.2_small": dict(period=1.2, stroke=0.01, paper=None),
+    "wave_T1.5_small": dict(period=1.5, stroke=0.01, paper=None),
+}
+
+
+@dataclass
+class Settings:
+    still_dx: float
+    still_end: float
+    wave_dx: float
+    wave_cases: tuple[str, ...]
+    max_end_periods: float | None
+    tol_bottom: float  # |p_bottom / (rho g d) - 1|
+    tol_slope: float  # |slope / (rho g) - 1|
+    tol_speed: float  # max speed / sqrt(g d)
+    tol_lambda: float  # |lambda / lambda_linear - 1|
+    tol_amplitude: float  # |A / A_linear - 1|
+
+
+# The documented full checks (docs/validation.md). The amplitude target there is 2 %; the
+# measured -3.6 % and -5.3 % at dx = 0.01 m do not meet it, so the full check reports FAIL on
+# A until the solver improves: the table says so rather than hiding it behind a wide tolerance.
+FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), None,
+                0.015, 0.015, 0.01, 0.02, 0.02)
+# Quick (CI): dx = 0.05 m. Still water: the free-surface particles sit dx/2 below the water's
+# edge, so the bottom reads rho g (d - dx/2), -2.5 %: allow that plus 1 %. Waves: 20 particles
+# over the depth and H/dx = 0.65-0.76 for the S = 0.01 m waves, far below the H/dx > 5 that SPH
+# wave studies need for the height; the gauges then read the surface to a fraction of a
+# spacing, with noise. Measured at dx = 0.03-0.05 m (docs/validation.md), A was off by -15 %
+# to +33 % and lambda by -7 % to +13 %, not converging monotonically: at this resolution the
+# check can only say "a wave of about the right height and phase speed", so the tolerances are
+# 25 % on A and 10 % on lambda. It catches a broken wave maker, solver or gauge, nothing finer.
+QUICK = Settings(0.05, 1.5, 0.05, ("wave_T1.5_small", "wave_T1.2_small"), None,
+                 0.035, 0.02, 0.01, 0.10, 0.25)
+
+
+@dataclass
+class Check:
+    name: str
+    measured: float
+    reference: float
+    tolerance: str
+    passed: bool
+
+
+def case_path(name: str) -> Path:
+    """A validation case shipped with the package (identical to cases/<name>.toml)."""
+    return Path(str(files("overwash") / "data" / f"{name}.toml"))
+
+
+# -- still water ----------------------------------------------------------------------------
+def still_water(dx: float, end_time: float, out: Path, progress: bool = False) -> dict:
+    """Run the still-water tank and measure hydrostatics at its end (the probes' mean over the
+    last 0.5 s: pressure noise is high-frequency)."""
+    from .case import load_case
+    from .simulation import Simulation
+
+    case = load_case(case_path("still_water"),
+                     overrides={"resolution.dx": dx, "time.end_time": end_time})
+    sim = Simulation(case, out, progress=progress)
+    n0 = sim.particles.n_fluid
+    sim.run()
+    p = sim.particles
+    nf = p.n_fluid
+    rho, g = case.fluid.density, case.fluid.gravity
+    d = sim.still_level
+    t, _, pr, _ = sim.probes.as_arrays()
+    last = t >= t[-1] - 0.5
+    probes = sim.probes.points
+    p_mean = np.nanmean(pr[last], axis=0)
+    p_theory = rho * g * (d - probes[:, 1])
+    bottom = int(np.argmin(probes[:, 1]))
+    slope, _ = np.polyfit(probes[:, 1], p_mean, 1)
+    speed = float(np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max())
+    inside = (p.pos[:nf, 0] > -0.01) & (p.pos[:nf, 0] < 2.01) & (p.pos[:nf, 1] > -0.01)
+    return dict(dx=dx, end_time=sim.t, n_fluid=nf, lost=int(n0 - inside.sum()),
+                bottom_pressure=float(p_mean[bottom]), bottom_theory=float(p_theory[bottom]),
+                bottom_rel_error=float(p_mean[bottom] / p_theory[bottom] - 1),
+                profile_slope=float(-slope), rho_g=rho * g,
+                profile_slope_rel_error=float(-slope / (rho * g) - 1),
+                profile_max_rel_error=float(np.max(np.abs(p_mean / p_theory - 1))),
+                max_speed=speed, max_speed_over_sqrt_gd=speed / math.sqrt(g * d))
+
+
+def still_water_checks(r: dict, s: Settings) -> list[Check]:
+    return [
+        Check("still water: bottom pressure [Pa]", r["bottom_pressure"], r["bottom_theory"],
+              f"{100 * s.tol_bottom:g} %", abs(r["bottom_rel_error"]) <= s.tol_bottom),
+        Check("still water: dp/dy / (rho g)", r["profile_slope"] / r["rho_g"], 1.0,
+              f"{100 * s.tol_slope:g} %", abs(r["profile_slope_rel_error"]) <= s.tol_slope),
+        Check("still water: max speed / sqrt(g d)", r["max_speed_over_sqrt_gd"], 0.0,
+              f"< {s.tol_speed:g}", r["max_speed_over_sqrt_gd"] <= s.tol_speed),
+        Check("still water: particles lost", r["lost"], 0, "0", r["lost"] == 0),
+    ]
+
+
+# -- waves ----------------------------------------------------------------------------------
+def window(period, cg, x_first, x_last, transient_periods, end):
+    """Whole periods after the wave front (c_g) plus a transient has passed the farthest gauge
+    and before a reflection from the beach toe could return to the nearest one."""
+    t0 = x_last / cg + transient_periods * period
+    t1 = (2 * BEACH_TOE - x_last) / cg
+    t1 = min(t1, (2 * BEACH_TOE - x_first) / cg, end)
+    n = int(np.floor((t1 - t0) / period))
+    if n < 1:
+        return t0, t0 + period, 1
+    return t1 - n * period, t1, n
+
+
+def wave_end_time(period: float, max_end_periods: float | None = None) -> float:
+    from .theory import group_velocity
+
+    cg = group_velocity(period, DEPTH)
+    t_end = max((2 * BEACH_TOE - GAUGES[0]) / cg + 0.05, 3.5 * period + 0.05)
+    if max_end_periods is not None:
+        t_end = min(t_end, max(max_end_periods, 3.5) * period + 0.05)
+    return t_end
+
+
+def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
+                  max_end_periods: float | None = None, case_file: Path | None = None) -> dict:
+    """Run one wave case into out/name; snapshots every T/2 (so t = 3.5 T is one of them)."""
+    from .case import load_case
+    from .simulation import Simulation
+
+    T = WAVE_CASES[name]["period"]
+    case = load_case(case_file or case_path(name),
+                     overrides={"resolution.dx": dx, "time.end_time": wave_end_time(T, max_end_periods),
+                                "time.max_dt": max_dt, "output.gauges": GAUGES,
+                                "output.snapshot_interval": T / 2})
+    sim = Simulation(case, out / name, progress=False)
+    wall0 = time.perf_counter()
+    summary = sim.run()
+    return dict(n=sim.particles.n, steps=sim.iteration, wall_time=time.perf_counter() - wall0,
+                mean_dt=summary.mean_dt, mean_iterations=summary.mean_iterations)
+
+
+def snapshot_at(run_dir: Path, t_target: float):
+    from .io.vtk import read_pvd, read_vtu
+
+    recs = read_pvd(run_dir / "snapshots" / "particles.pvd")
+    t, f = min(recs, key=lambda r: abs(r[0] - t_target))
+    pos, data = read_vtu(run_dir / "snapshots" / f)
+    return t, pos[:, :2], data
+
+
+def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
+    """Measure A and lambda from a finished run directory (gauges + the t = 3.5 T snapshot).
+
+    Returns (results, snapshot, case)."""
+    import xarray as xr
+
+    from .analysis import (crest_to_trough_amplitude, harmonic_fit, wavelength_from_phase,
+                           wavelength_from_profile)
+    from .case import load_case
+    from .probes import surface_elevation
+    from .theory import group_velocity, piston_amplitude, wavelength
+
+    spec = WAVE_CASES[name]
+    T = spec["period"]
+    case = load_case(run_dir / "case.toml")
+    dx = case.resolution.dx
+    with xr.open_dataset(run_dir / "timeseries.nc") as ds:
+        t = ds["time"].values
+        eta = ds["eta"].values
+        xs_g = ds["gauge_x"].values
+    cg = group_velocity(T, DEPTH)
+    w0, w1, nper = window(T, cg, xs_g[0], xs_g[-1], transient, t[-1])
+    amps = [crest_to_trough_amplitude(t, eta[:, g], T, w0, w1) for g in range(len(xs_g))]
+    harm = [harmonic_fit(t, eta[:, g], T, w0, w1, trend=True)[0] for g in range(len(xs_g))]
+    lam_phase = wavelength_from_phase(xs_g, t, eta.T, T, w0, w1, trend=True)
+    ts, pos, data = snapshot_at(run_dir, 3.5 * T)
+    fluid = pos[data["kind"] == 0]
+    xs = np.arange(0.5, 6.5, dx / 2)
+    profile = np.array([surface_elevation(fluid, x, dx, case.h, case.resolution.kernel)
+                        for x in xs]) - DEPTH
+    lam_profile = wavelength_from_profile(xs, np.nan_to_num(profile), crossings="both")
+    res = dict(name=name, period=T, stroke=spec["stroke"], dx=dx, window=(w0, w1, nper),
+               amplitudes=amps, A=float(np.mean(amps)), A_harmonic=float(np.mean(harm)),
+               lam_phase=lam_phase, lam_profile=lam_profile, t_profile=ts,
+               lam_linear=wavelength(T, DEPTH), A_linear=piston_amplitude(T, DEPTH, spec["stroke"]))
+    res["err_lam"] = res["lam_phase"] / res["lam_linear"] - 1
+    res["err_A"] = res["A"] / res["A_linear"] - 1
+    return res, (ts, pos, data), case
+
+
+def wave_checks(r: dict, s: Settings) -> list[Check]:
+    return [
+        Check(f"{r['name']}: lambda from gauge phases [m]", r["lam_phase"], r["lam_linear"],
+              f"{100 * s.tol_lambda:g} %", abs(r["err_lam"]) <= s.tol_lambda),
+        Check(f"{r['name']}: amplitude A [m]", r["A"], r["A_linear"],
+              f"{100 * s.tol_amplitude:g} %", abs(r["err_A"]) <= s.tol_amplitude),
+    ]
+
+
+# -- the command ----------------------------------------------------------------------------
+def run_validation(out: Path, quick: bool = False, log=print) -> list[Check]:
+    s = QUICK if quick else FULL
+    out = Path(out)
+    checks: list[Check] = []
+    t0 = time.perf_counter()
+    log(f"still water: dx = {s.still_dx} m, {s.still_end} s ...")
+    checks += still_water_checks(still_water(s.still_dx, s.still_end, out / "still_water"), s)
+    for name in s.wave_cases:
+        log(f"{name}: dx = {s.wave_dx} m, to t = {wave_end_time(WAVE_CASES[name]['period'], s.max_end_periods):.2f} s ...")
+        simulate_wave(name, s.wave_dx, out, max_end_periods=s.max_end_periods)
+        res, _, _ = analyse_wave(name, out / name)
+        checks += wave_checks(res, s)
+    log(f"({time.perf_counter() - t0:.0f} s)")
+    return checks
+
+
+def format_table(checks: list[Check]) -> str:
+    rows = [("check", "measured", "reference", "tolerance", "result")]
+    rows += [(c.name, f"{c.measured:.5g}", f"{c.reference:.5g}", c.tolerance,
+              "pass" if c.passed else "FAIL") for c in checks]
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    lines = ["  ".join(v.ljust(w) for v, w in zip(r, widths)).rstrip() for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    n_fail = sum(not c.passed for c in checks)
+    lines.append(f"{len(checks) - n_fail} of {len(checks)} checks passed")
+    return "\n".join(lines)
