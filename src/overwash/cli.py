@@ -143,6 +143,40 @@ def animate(run_dir: Path = typer.Argument(..., help="run directory"),
 
 
 @app.command()
+def sweep(
+    sweep_file: Path = typer.Argument(..., help="sweep file (TOML): a base case and parameter lists"),
+    out: Optional[Path] = typer.Option(None, "--out", help="sweep directory (default: runs/sweeps/<name>)"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="address of a running Dask scheduler (default: a LocalCluster)"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="LocalCluster workers (default: cores / threads per member)"),
+    threads: int = typer.Option(1, "--threads-per-member", help="Numba threads of each member"),
+):
+    """Run every member of a sweep on Dask (resumable); write summary.nc and summary.csv."""
+    from .sweep import SweepError, load_sweep, run_sweep
+
+    if workers is not None and workers < 1:
+        _fail(f"--workers: must be at least 1, got {workers}")
+    if threads < 1:
+        _fail(f"--threads-per-member: must be at least 1, got {threads}")
+    try:
+        sw = load_sweep(sweep_file)
+        d = run_sweep(sw, out if out is not None else Path("runs") / "sweeps" / sw.name,
+                      scheduler=scheduler, workers=workers, threads_per_member=threads,
+                      log=typer.echo)
+    except SweepError as exc:
+        _fail(str(exc))
+    except ImportError as exc:
+        _fail(f"sweeps need Dask: pip install 'overwash[sweep]' ({exc})")
+    import csv
+
+    with open(d / "summary.csv") as f:
+        states = [r["state"] for r in csv.DictReader(f)]
+    typer.echo(f"summary: {d / 'summary.nc'}, {d / 'summary.csv'}; "
+               f"{states.count('finished')} of {len(states)} members finished")
+    if states.count("finished") != len(states):
+        raise typer.Exit(1)
+
+
+@app.command()
 def validate(
     quick: bool = typer.Option(False, "--quick", help="coarse version (dx = 0.05 m, about a minute) with wider tolerances"),
     out: Path = typer.Option(Path("runs/validation"), "--out", help="where the validation runs go"),
