@@ -136,3 +136,12 @@ def test_bad_sweep_one_line_exit_2(path, tmp_path):
                        text=True, env=ENV, timeout=120)
     assert r.returncode == 2, r.stderr
     assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1 and "Traceback" not in r.stderr
+
+
+def test_example_sweep_file_expands():
+    from overwash.sweep import load_sweep
+
+    sw = load_sweep(ROOT / "docs" / "examples" / "sweep_periods.toml")
+    assert len(sw.members) == 6 and sw.members[5].values == {"geometry.paddle.period": 1.2,
+                                                             "geometry.paddle.stroke": 0.05}
+    assert 'stroke = 0.05' in sw.members[5].case_toml and "checkpoint_interval = 0.5" in sw.members[5].case_toml
