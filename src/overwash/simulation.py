@@ -302,17 +302,20 @@ class Simulation:
                 self._iters.append(stats.iterations)
                 self._dts.append(dt)
                 self.guards.freeze()
-                checked = self.iteration % ci == 0
-                if checked:
+                probe_due = self._probe_schedule(self.t)
+                snapshot_due = self._snapshot_schedule(self.t)
+                checkpoint_due = (self._checkpoint_schedule is not None
+                                  and self._checkpoint_schedule(self.t))
+                # the guards also look before anything is written, so that neither a snapshot
+                # nor a checkpoint ever holds a state that fails them
+                if self.iteration % ci == 0 or snapshot_due or checkpoint_due:
                     self.check()
-                if self._probe_schedule(self.t):
+                if probe_due:
                     self.sample_probes()
-                if self._snapshot_schedule(self.t):
+                if snapshot_due:
                     self.write_snapshot()
                     self.write_timeseries()
-                if self._checkpoint_schedule is not None and self._checkpoint_schedule(self.t):
-                    if not checked:
-                        self.check()
+                if checkpoint_due:
                     self.save_checkpoint()
                 if progress is not None:
                     progress.update(self.t, self.iteration, dt, stats.iterations)

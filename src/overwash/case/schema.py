@@ -242,7 +242,7 @@ class Output(_Strict):
     check_interval: Int = Field(
         10, ge=1,
         description="run the guards (non-finite values, particles leaving the domain) every this "
-        "many steps, and always before a checkpoint",
+        "many steps, and always before a snapshot or a checkpoint",
     )
     escape_fraction: Real = Field(
         0.01, ge=0, le=1,
