@@ -135,6 +135,12 @@ def test_sigterm_writes_checkpoint_and_resume_is_bit_identical(reference, tmp_pa
     # a finished run resumes to a later end time from its end-of-run checkpoint
     r = _run("resume", str(out), "--no-progress")
     assert r.returncode == 0 and "nothing to do" in r.stdout
+    case_before = (out / "case.toml").read_text()
+    r = _run("resume", str(out), "--end-time", "0.3", "--no-progress")
+    assert r.returncode == 2 and "--end-time: 0.3 s is before the newest checkpoint" in r.stderr
+    assert (out / "case.toml").read_text() == case_before
+    r = _run("resume", str(out), "--end-time", "-1", "--no-progress")
+    assert r.returncode == 2 and "--end-time: must be positive" in r.stderr
     r = _run("resume", str(out), "--end-time", "0.7", "--no-progress")
     assert r.returncode == 0, r.stderr
     with xr.open_dataset(out / "timeseries.nc") as ds:

@@ -126,6 +126,11 @@ class Simulation:
 
         run_dir = Path(run_dir)
         path, data = ckpt.newest_valid(run_dir)
+        t_ckpt = float(data["attrs"]["t"])
+        if end_time is not None and end_time < t_ckpt - 1e-12:
+            # checked before anything in the run directory is touched (case.toml, snapshots)
+            raise ckpt.CheckpointError(f"--end-time: {end_time:g} s is before the newest "
+                                       f"checkpoint {path.name} (t = {t_ckpt:.6g} s)")
         case = loads_case(data["attrs"]["case_toml"], base_dir=run_dir,
                           overrides={"time.end_time": end_time}, source=f"{path}: case")
         sim = cls(case, run_dir, progress=progress, _resume=data)
