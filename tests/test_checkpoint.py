@@ -110,6 +110,8 @@ def test_sigkill_then_resume_is_bit_identical(reference, tmp_path):
     assert rc == -signal.SIGKILL
     # a damaged newest checkpoint (as a disk error would leave it) is skipped
     newest = list_checkpoints(out)[-1]
+    stale = newest.with_name(".checkpoint_999999998.h5.abc123.tmp")  # a write cut by the kill
+    stale.write_bytes(b"partial")
     bad = newest.with_name("checkpoint_999999999.h5")
     shutil.copy(newest, bad)
     with open(bad, "r+b") as f:
@@ -117,6 +119,7 @@ def test_sigkill_then_resume_is_bit_identical(reference, tmp_path):
     r = _run("resume", str(out), "--no-progress")
     assert r.returncode == 0, r.stderr
     assert "skipping damaged checkpoint checkpoint_999999999.h5" in r.stdout
+    assert not stale.exists()
     bad.unlink(missing_ok=True)
     _assert_identical(reference, out)
 

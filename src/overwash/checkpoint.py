@@ -54,6 +54,14 @@ def list_checkpoints(run_dir: Path) -> list[Path]:
     return [f for _, f in sorted(found)]
 
 
+def remove_stale_temporaries(run_dir: Path) -> None:
+    """Delete temporary files of checkpoint writes that a kill interrupted (never read)."""
+    d = checkpoint_dir(run_dir)
+    if d.is_dir():
+        for f in d.glob(".checkpoint_*.h5.*.tmp"):
+            f.unlink(missing_ok=True)
+
+
 def _step_state(step) -> tuple[dict, dict]:
     arrays, scalars = {}, {}
     for k, v in vars(step).items():

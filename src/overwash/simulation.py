@@ -134,6 +134,7 @@ class Simulation:
         case = loads_case(data["attrs"]["case_toml"], base_dir=run_dir,
                           overrides={"time.end_time": end_time}, source=f"{path}: case")
         sim = cls(case, run_dir, progress=progress, _resume=data)
+        ckpt.remove_stale_temporaries(run_dir)
         sim._last_checkpoint = (sim.iteration, sim.t, path.name)
         log.info("resumed from %s at t = %.6g s, step %d (end time %g s)", path.name, sim.t,
                  sim.iteration, case.time.end_time)
