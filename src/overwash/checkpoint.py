@@ -111,6 +111,12 @@ def save(sim, reason: str = "interval") -> Path:
             g = f.create_group("step")
             _write_group(g, arrays)
             g.attrs.update(scalars)
+            if sim.step.plate is not None:
+                # the plate body's motion state (q, q', q'', added mass, ...) lives outside the step
+                arrays, scalars = _step_state(sim.step.plate)
+                g = f.create_group("plate")
+                _write_group(g, arrays)
+                g.attrs.update(scalars)
             _write_group(f.create_group("solver"), sim.step.solver.checkpoint_state())
             t, eta, pr, px = sim.probes.as_arrays()
             _write_group(f.create_group("probes"), {"time": t, "eta": eta, "pressure": pr,
@@ -139,6 +145,10 @@ def read(path: Path) -> dict:
             data[name] = _read_group(f[name])  # reading checks every dataset's checksum
         data["step_scalars"] = {k: (v.item() if isinstance(v, np.generic) else v)
                                 for k, v in f["step"].attrs.items()}
+        if "plate" in f:
+            data["plate"] = _read_group(f["plate"])
+            data["plate_scalars"] = {k: (v.item() if isinstance(v, np.generic) else v)
+                                     for k, v in f["plate"].attrs.items()}
     return data
 
 
@@ -170,6 +180,14 @@ def restore(sim, data: dict) -> None:
         _assign(sim.step, k, v)
     for k, v in data["step_scalars"].items():
         setattr(sim.step, k, v)
+    if sim.step.plate is not None:
+        if "plate" not in data:
+            raise CheckpointError("the checkpoint has no plate state, the case has a plate")
+        for k, v in data["plate"].items():
+            _assign(sim.step.plate, k, v)
+        for k, v in data["plate_scalars"].items():
+            setattr(sim.step.plate, k, v)
+        sim.step.plate._stepper = None  # rebuilt from the restored added mass
     sim.step.solver.restore_state(data["solver"])
     pr = data["probes"]
     sim.probes.time = [float(x) for x in pr["time"]]

@@ -26,6 +26,7 @@ import numpy as np
 from . import __version__
 from . import checkpoint as ckpt
 from .bodies.paddle import PaddleMotion
+from .bodies.plate_log import PlateLog
 from .case.schema import Case
 from .case.toml_out import dumps_toml
 from .geometry import build_particles
@@ -79,6 +80,7 @@ class Simulation:
         self.step = ISPHStep(case, self.particles, self.paddle)
         self.still_level = max(p[1] for r in case.geometry.fluid for p in r.polygon)
         self.probes = Probes(case, self.still_level)
+        self.plate_log = PlateLog(case, self.step.plate, self.still_level) if self.step.plate else None
         self.guards = Guards(case, self.particles)
         if escape_fraction is not None:
             self.guards.escape_fraction = escape_fraction
@@ -153,7 +155,8 @@ class Simulation:
 
     # -- checkpoint state -------------------------------------------------------------------
     def state_arrays(self) -> dict:
-        return {"iterations": np.asarray(self._iters, dtype=np.int64),
+        extra = {"plate_records": self.plate_log.as_array()} if self.plate_log else {}
+        return {**extra, "iterations": np.asarray(self._iters, dtype=np.int64),
                 "dts": np.asarray(self._dts, dtype=np.float64),
                 "removed": self.guards.removed, "frozen_pos": self.guards.frozen_pos}
 
@@ -173,6 +176,8 @@ class Simulation:
         if self._checkpoint_schedule is not None and int(attrs["checkpoint_actuations"]) >= 0:
             self._checkpoint_schedule.actuations = int(attrs["checkpoint_actuations"])
         self.guards.last_check_iteration = int(attrs["last_check_iteration"])
+        if self.plate_log is not None:
+            self.plate_log.restore(arrays["plate_records"])
         self._iters = [int(x) for x in arrays["iterations"]]
         self._dts = [float(x) for x in arrays["dts"]]
         self.guards.removed[:] = arrays["removed"]
@@ -216,6 +221,8 @@ class Simulation:
     def sample_probes(self):
         active = ~self.guards.removed if self.guards.n_removed else None
         self.probes.sample(self.t, self.particles, self.paddle_x(self.t), active=active)
+        if self.plate_log is not None:
+            self.plate_log.sample(self.t, self.particles)
 
     def write_snapshot(self):
         if self._pvd is None:
@@ -235,6 +242,8 @@ class Simulation:
     def write_timeseries(self):
         t, eta, pr, px = self.probes.as_arrays()
         c = self.case
+        if self.plate_log is not None:
+            self.plate_log.write(self.run_dir / "plate.nc", self.run_dir / "plate.csv")
         write_timeseries(
             self.run_dir / "timeseries.nc", self.run_dir / "timeseries.csv", t,
             {"eta": (eta, "gauge"), "pressure": (pr, "probe"), "paddle_x": px},

@@ -55,9 +55,20 @@ def plate_reference_points(length: float, thickness: float, dx: float) -> np.nda
 
 
 def initial_centre(case: Case, still_level: float) -> tuple[float, float]:
+    """The plate's starting centre, with its bottom and front end on the fluid lattice.
+
+    The water is a lattice of cells of side dx (particles at cell centres); a plate face that
+    cut through a cell would leave a gap of up to 2 dx between the water's last row and the
+    plate's first (the water there then tests as free surface and the plate loses its
+    buoyancy), so the bottom and the front end are moved to the nearest cell boundary: the
+    initial draft is that of the case rounded to a multiple of dx.
+    """
     pl = case.geometry.plate
+    dx = case.resolution.dx
     draft = pl.draft if pl.draft is not None else pl.density / case.fluid.density * pl.thickness
-    return pl.x0, still_level - draft + 0.5 * pl.thickness
+    bottom = round((still_level - draft) / dx) * dx
+    front = round((pl.x0 - 0.5 * pl.length) / dx) * dx
+    return front + 0.5 * pl.length, bottom + 0.5 * pl.thickness
 
 
 class PlateBody:
@@ -184,6 +195,9 @@ class PlateBody:
 
     def advance(self, force: np.ndarray, qdd_guess: np.ndarray, dt: float) -> None:
         """One step with the generalised fluid force measured for the acceleration guess."""
+        if self.spec.fixed:
+            self.last_force = force
+            return
         rhs = force + self.added_mass @ qdd_guess
         rhs = rhs.copy()
         rhs[self.i_heave] -= self.mass * self.g

@@ -172,6 +172,7 @@ class Plate(_Strict):
     draft: Real | None = Field(
         None, ge=0, description="initial draft [m]; default the floating equilibrium rho_p/rho * thickness"
     )
+    fixed: Bool = Field(False, description="hold the plate where it starts (the forces on it are still recorded)")
     modes: Int = Field(6, ge=0, le=20, description="number of elastic modes (Appendix A)")
     rigid: Bool = Field(False, description="a rigid plate: heave and pitch only, no elastic modes")
     surge: Literal["restrained", "free", "spring"] = Field(
@@ -237,20 +238,22 @@ class Solver(_Strict):
     free_surface_threshold: Real | None = Field(
         None, gt=0, description="default 1.5 for 'divergence', 0.9 for 'density'"
     )
-    surface_pressure: Literal["offset", "zero"] = Field(
-        "offset",
-        description="Dirichlet value on free-surface particles: 'offset' rho g dx/2 along the outward "
-        "normal (p = 0 at the water's edge, half a spacing out), or 'zero' (the paper)",
+    surface_pressure: Literal["zero", "offset"] = Field(
+        "zero",
+        description="Dirichlet value on free-surface particles: 'zero' (the paper), or 'offset' "
+        "rho g dx/2 along the outward normal (p = 0 at the water's edge, half a spacing out; right "
+        "for water at rest and a floating plate's buoyancy, but it made spurious waves in the wave "
+        "basin: experimental, see docs/numerics.md)",
     )
     pressure_gradient: Literal["corrected", "difference", "symmetric"] = Field(
         "corrected",
         description="pressure gradient: 'symmetric' (Eq. 24), 'difference' sum V (p_j - p_i) grad W, "
         "or 'corrected' (difference form with kernel-gradient correction)",
     )
-    pressure_position: Literal["midpoint", "end"] = Field(
-        "midpoint",
-        description="where the pressure solve sees the particles: 'midpoint' r^n + dt/2 u* "
-        "(kick-drift, no numerical damping of waves) or 'end' r^n + dt u* (the paper's Eq. 15)",
+    pressure_position: Literal["end", "midpoint"] = Field(
+        "end",
+        description="where the pressure solve sees the particles: 'end' r^n + dt u* (the paper's "
+        "Eq. 15) or 'midpoint' r^n + dt/2 u* (kick-drift; experimental, see docs/numerics.md)",
     )
     density_relaxation: Real = Field(
         0.02, ge=0, le=1,

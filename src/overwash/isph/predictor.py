@@ -1,8 +1,8 @@
 """Predictor (Eqs. 14-16, 39): u* = u^n + dt (nu lap u^n + g), r* = r^n + theta dt u*.
 
-theta = 1 is the paper's Eq. 15; theta = 1/2 (the default) puts the pressure solve at the
-step's midpoint, which with the trapezoidal position update of Eq. 23 makes the step a
-kick-drift scheme that does not damp waves (see docs/numerics.md).
+theta = 1 is the paper's Eq. 15 (the default); theta = 1/2 puts the pressure solve at the
+step's midpoint, which with the trapezoidal position update of Eq. 23 is a kick-drift scheme
+that does not damp a linear oscillator (experimental; see docs/numerics.md).
 """
 from __future__ import annotations
 

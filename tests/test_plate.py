@@ -1,0 +1,87 @@
+"""The floating plate in still water: its force, a stable release, and why the coupling matters.
+
+A 2 m x 0.3 m tank at dx = 1 cm with the paper's plate (1 m x 2 cm, 500 kg/m^3, so 10 kg/m and
+an equilibrium draft of 1 cm). References are outside the code: Archimedes (the buoyancy of the
+submerged volume) and volume conservation (the level rise when the plate sinks in).
+"""
+import numpy as np
+import pytest
+import xarray as xr
+
+from overwash.case import loads_case
+from overwash.guards import RunStopped
+from overwash.simulation import Simulation
+
+RHO, G = 1000.0, 9.81
+TANK = """
+name = "plate_tank"
+[fluid]
+viscosity = 1.0e-6
+[resolution]
+dx = 0.01
+[[geometry.fluid]]
+polygon = [[0.0, 0.0], [2.0, 0.0], [2.0, 0.3], [0.0, 0.3], [0.0, 0.0]]
+[[geometry.wall]]
+polyline = [[0.0, 0.6], [0.0, 0.0], [2.0, 0.0], [2.0, 0.6]]
+solid_side = "right"
+[geometry.plate]
+length = 1.0
+thickness = 0.02
+density = 500.0
+youngs_modulus = 25.0e6
+x0 = 1.0
+{plate}
+[solver]
+# p = 0 at the water's edge, not on the outermost particles: with the paper's p = 0 on the
+# particles the whole pressure field is rho g dx/2 low, which halves the buoyancy of a plate
+# floating 1 cm deep at dx = 1 cm
+surface_pressure = "offset"
+[time]
+end_time = {end}
+{time}
+[output]
+snapshots = false
+probe_interval = 0.01
+"""
+
+
+def run(tmp_path, end, plate="", time=""):
+    case = loads_case(TANK.format(end=end, plate=plate, time=time))
+    sim = Simulation(case, tmp_path / "run", progress=False)
+    sim.run()
+    with xr.open_dataset(tmp_path / "run" / "plate.nc") as ds:
+        return sim, ds.load()
+
+
+def test_held_plate_feels_its_buoyancy(tmp_path):
+    # held at its floating draft of 1 cm: the fluid force must be rho g (draft L) = 98.1 N/m
+    sim, ds = run(tmp_path, 0.5, plate="fixed = true")
+    late = ds.time.values >= 0.1
+    force = float(ds.force_y.values[late].mean())
+    buoyancy = RHO * G * 0.01 * 1.0
+    # The instantaneous force is noisy (ISPH pressure noise: 0.1 s means of 85-105 N here, and
+    # excursions to twice the buoyancy later in a 1 s run), so this is a regression check of the
+    # force integration (the paper's p = 0 on the surface particles gives half, a wrong pair
+    # form gives no pressure force at all), not issue 4's 1 % target, which is not met yet.
+    assert abs(force / buoyancy - 1) < 0.15, force
+    assert np.all(ds.heave.values == 0.0)
+
+
+def test_released_plate_floats_stably(tmp_path):
+    # released with its bottom on the water (1 cm above equilibrium): it sinks in and heaves
+    # about its equilibrium; the water it displaces raises the 2 m tank's level by 5 mm, so the
+    # equilibrium is 5 mm below the start
+    sim, ds = run(tmp_path, 1.2, plate="draft = 0.0")
+    heave = ds.heave.values
+    assert np.isfinite(heave).all()
+    assert heave.min() > -0.012 and heave.max() < 0.001, (heave.min(), heave.max())
+    assert abs(heave.mean() + 0.005) < 0.0015, heave.mean()
+    assert abs(ds.pitch_deg.values).max() < 0.5
+    # the added mass in heave is of order rho pi L^2 / 2 = 390 kg/m, 40 times the plate
+    assert 200.0 < sim.step.plate.added_mass[0, 0] < 1000.0
+
+
+def test_explicit_coupling_diverges(tmp_path):
+    # the same release with the force of the last pressure solve: the added-mass instability
+    with pytest.raises(RunStopped):
+        run(tmp_path, 0.05, plate='draft = 0.0\ncoupling = "explicit"', time="fixed_dt = 1.0e-3")
