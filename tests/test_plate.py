@@ -85,3 +85,35 @@ def test_explicit_coupling_diverges(tmp_path):
     # the same release with the force of the last pressure solve: the added-mass instability
     with pytest.raises(RunStopped):
         run(tmp_path, 0.05, plate='draft = 0.0\ncoupling = "explicit"', time="fixed_dt = 1.0e-3")
+
+
+def test_plate_run_killed_and_resumed_is_bit_identical(tmp_path):
+    # the plate's motion, added mass and time series go through a checkpoint too
+    import signal
+
+    import h5py
+
+    from overwash.checkpoint import list_checkpoints
+    from test_checkpoint import _run, _start_and_kill
+
+    # dx = 2 cm: a 4 cm, 250 kg/m^3 plate (still 10 kg/m, two particles thick)
+    text = (TANK.format(end=0.4, plate="draft = 0.0", time="")
+            .replace("dx = 0.01", "dx = 0.02")
+            .replace("thickness = 0.02\ndensity = 500.0", "thickness = 0.04\ndensity = 250.0")
+            .replace("probe_interval = 0.01", "probe_interval = 0.01\ncheckpoint_interval = 0.1"))
+    case = tmp_path / "case.toml"
+    case.write_text(text)
+    ref, out = tmp_path / "ref", tmp_path / "run"
+    assert _run("run", str(case), "--out", str(ref), "--no-progress").returncode == 0
+    assert _start_and_kill(case, out, signal.SIGKILL) == -signal.SIGKILL
+    r = _run("resume", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    ca, cb = list_checkpoints(ref)[-1], list_checkpoints(out)[-1]
+    with h5py.File(ca) as fa, h5py.File(cb) as fb:
+        names = []
+        fa.visit(lambda n: names.append(n) if isinstance(fa[n], h5py.Dataset) else None)
+        assert "plate/q" in names and "plate/added_mass" in names
+        for n in names:
+            assert fa[n][()].tobytes() == fb[n][()].tobytes(), f"{n} differs"
+    assert (ref / "plate.csv").read_bytes() == (out / "plate.csv").read_bytes()
+    assert (ref / "timeseries.csv").read_bytes() == (out / "timeseries.csv").read_bytes()
