@@ -125,7 +125,7 @@ def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
         in_span = (pts[:, 1] >= pd.bottom - 0.5 * dx) & (pts[:, 1] <= pd.top + 0.5 * dx)
         keep &= ~(in_span & (pts[:, 0] < pd.x + 0.5 * dx * (1 - 1e-6)))
     if case.geometry.plate is not None:
-        keep &= ~_inside_plate(case, pts, lev)
+        keep &= ~_inside_plate(case, pts)
     return pts[keep], lev[keep]
 
 
@@ -142,7 +142,7 @@ def plate_points(case: Case) -> np.ndarray:
     return ref + np.asarray(c)
 
 
-def _inside_plate(case: Case, pts: np.ndarray, lev: np.ndarray) -> np.ndarray:
+def _inside_plate(case: Case, pts: np.ndarray) -> np.ndarray:
     """Lattice sites the plate takes: within dx/2 of its rectangle (the water keeps a half
     spacing from the plate's particles, as from a wall)."""
     from .bodies.plate import initial_centre

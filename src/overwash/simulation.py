@@ -29,7 +29,7 @@ from .bodies.paddle import PaddleMotion
 from .bodies.plate_log import PlateLog
 from .case.schema import Case
 from .case.toml_out import dumps_toml
-from .geometry import build_particles
+from .geometry import build_particles, still_level
 from .guards import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_DT_COLLAPSED, EXIT_ESCAPED, EXIT_OK,
                      EXIT_SIGINT, EXIT_SIGTERM, Guards, RunStopped)
 from .io.atomic import atomic_write_text
@@ -78,7 +78,7 @@ class Simulation:
         pd = case.geometry.paddle
         self.paddle = PaddleMotion(pd) if pd is not None else None
         self.step = ISPHStep(case, self.particles, self.paddle)
-        self.still_level = max(p[1] for r in case.geometry.fluid for p in r.polygon)
+        self.still_level = still_level(case)
         self.probes = Probes(case, self.still_level)
         self.plate_log = PlateLog(case, self.step.plate, self.still_level) if self.step.plate else None
         self.guards = Guards(case, self.particles)

@@ -198,8 +198,7 @@ class PlateBody:
         if self.spec.fixed:
             self.last_force = force
             return
-        rhs = force + self.added_mass @ qdd_guess
-        rhs = rhs.copy()
+        rhs = force + self.added_mass @ qdd_guess  # a new array: `force` is kept as given
         rhs[self.i_heave] -= self.mass * self.g
         T, Tinv, Fmap, coef = self._modes_of(dt)
         z, zd = Tinv @ self.q, Tinv @ self.qd

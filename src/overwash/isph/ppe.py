@@ -316,22 +316,14 @@ class PressureSolver:
             if rebuilt:
                 self._fresh_iterations = it
             self._last_iterations = it
-        elif self.method == "jacobi_cg":
-            d = A.diagonal()
-            M = sp.diags(1.0 / d)
-            x, it, res = self._cg(A, b, x0, M)
         else:
-            x, it, res = self._jacobi(A, b, x0)
+            x, it, res = self._without_hierarchy(A, b, x0)
         if not np.isfinite(res) and np.isfinite(A.data).all() and np.isfinite(b).all():
             # CG broke down (a stale preconditioner, a nearly singular block): last resort
             # before giving up, a fresh hierarchy from zero, then a direct solve
             x, res = self._fallback(A, b)
             it = self.max_iterations
-        if not np.isfinite(res) or res > self.tolerance * 10:
-            raise PressureSolveError(
-                f"pressure solve ({self.method}) stopped at relative residual {res:.3e} after "
-                f"{it} iterations (tolerance {self.tolerance:g})")
-        return x, SolveInfo(it, res, rebuilt)
+        return self._checked(x, it, res, rebuilt)
 
     def solve_more(self, A, b, x0) -> tuple[np.ndarray, SolveInfo]:
         """Another right-hand side with the same matrix: the kept preconditioner, no
@@ -340,18 +332,28 @@ class PressureSolver:
             if self._ml is None or self._ml.levels[0].A.shape != A.shape:
                 self._hierarchy(A)
             x, it, res = self._cg(A, b, x0, self._ml.aspreconditioner(cycle="V"))
-        elif self.method == "jacobi_cg":
-            x, it, res = self._cg(A, b, x0, sp.diags(1.0 / A.diagonal()))
         else:
-            x, it, res = self._jacobi(A, b, x0)
-        if not np.isfinite(res) or res > self.tolerance * 10:
+            x, it, res = self._without_hierarchy(A, b, x0)
+        if not self._converged(res):
             x, res = self._fallback(A, b)
             it = self.max_iterations
-        if not np.isfinite(res) or res > self.tolerance * 10:
+        return self._checked(x, it, res, False)
+
+    def _without_hierarchy(self, A, b, x0):
+        """The two methods without a hierarchy: CG with a diagonal preconditioner, or Jacobi."""
+        if self.method == "jacobi_cg":
+            return self._cg(A, b, x0, sp.diags(1.0 / A.diagonal()))
+        return self._jacobi(A, b, x0)
+
+    def _converged(self, res) -> bool:
+        return bool(np.isfinite(res) and res <= self.tolerance * 10)
+
+    def _checked(self, x, it, res, rebuilt):
+        if not self._converged(res):
             raise PressureSolveError(
                 f"pressure solve ({self.method}) stopped at relative residual {res:.3e} after "
                 f"{it} iterations (tolerance {self.tolerance:g})")
-        return x, SolveInfo(it, res, False)
+        return x, SolveInfo(it, res, rebuilt)
 
     def _fallback(self, A, b):
         if self.method == "amg":

@@ -149,7 +149,7 @@ class ISPHStep:
                           0.0 if linear_only else self.nu, self.nu_eff, self._plate_force)
         return generalised(self._plate_force, self._phi)
 
-    def _update_added_mass(self, A, nbrs, dwr):
+    def _update_added_mass(self, A, nbrs):
         pl, (a, b), p = self.plate, self.plate_range, self.p
         nf = p.n_fluid
         Ma = np.zeros((pl.n_dof, pl.n_dof))
@@ -171,7 +171,7 @@ class ISPHStep:
                             self._plate_B)
             self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
             if self._plate_steps % pl.spec.added_mass_interval == 0:
-                self._update_added_mass(A, nbrs, dwr)
+                self._update_added_mass(A, nbrs)
         self._plate_steps += 1
         p.pressure[: p.n_fluid] = pres
         Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
