@@ -10,28 +10,13 @@ breakdown and ends with `particle_steps_per_s=<number>`. A benchmark, not a test
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def build(n_target: int, case_path: Path):
-    from overwash.case import load_case
-    from overwash.geometry import build_particles
-
-    dx = 0.02
-    for _ in range(4):
-        case = load_case(case_path, overrides={"resolution.dx": dx})
-        n = build_particles(case).n
-        dx *= (n / n_target) ** 0.5
-    case = load_case(case_path, overrides={"resolution.dx": round(dx, 6), "output.snapshots": False})
-    return case
+from _common import ROOT, build, header
 
 
 def main(argv=None):
@@ -42,8 +27,6 @@ def main(argv=None):
     ap.add_argument("--case", type=Path, default=ROOT / "cases" / "wave_T1.5.toml")
     a = ap.parse_args(argv)
 
-    import numba
-
     from overwash.bodies.paddle import PaddleMotion
     from overwash.geometry import build_particles
     from overwash.isph.step import ISPHStep
@@ -51,9 +34,7 @@ def main(argv=None):
     case = build(a.n, a.case)
     p = build_particles(case)
     step = ISPHStep(case, p, PaddleMotion(case.geometry.paddle))
-    print(f"# {platform.node()} {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cpus, numba {numba.__version__} threads {numba.get_num_threads()}, "
-          f"{time.strftime('%Y-%m-%d %H:%M')}")
+    print(header())
     print(f"# case {case.name}: dx = {case.resolution.dx} m, N = {p.n} ({p.n_fluid} fluid)")
     t = 0.0
     rows = []

@@ -1,0 +1,55 @@
+"""Helpers shared by the scripts in bench/ (not a benchmark itself).
+
+The scripts are run as `python bench/NAME.py`, which puts bench/ first on sys.path, so they
+import this module as `_common`.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+WAVE_CASE = ROOT / "cases" / "wave_T1.5.toml"
+
+
+def build(n_target: int, case_path: Path = WAVE_CASE, overrides: dict | None = None):
+    """The case at the dx that gives about n_target particles (fluid + boundary), snapshots off."""
+    from overwash.case import load_case
+    from overwash.geometry import build_particles
+
+    extra = dict(overrides or {})
+    dx = 0.02
+    for _ in range(4):
+        case = load_case(case_path, overrides={**extra, "resolution.dx": dx})
+        n = build_particles(case).n
+        dx *= (n / n_target) ** 0.5
+    case = load_case(case_path, overrides={**extra, "resolution.dx": round(dx, 6),
+                                           "output.snapshots": False})
+    return case
+
+
+def header() -> str:
+    """The machine/date line every benchmark prints first (numba's thread count included)."""
+    import numba
+
+    return (f"# {platform.node()} {platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} cpus, numba {numba.__version__} threads {numba.get_num_threads()}, "
+            f"{time.strftime('%Y-%m-%d %H:%M')}")
+
+
+def rss_bytes() -> int:
+    """Current resident set size of this process (Linux: VmRSS of /proc/self/status)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def peak_rss_bytes() -> int:
+    """Peak resident set size of this process so far (ru_maxrss is in KiB on Linux)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
