@@ -53,3 +53,23 @@ def peak_rss_bytes() -> int:
     import resource
 
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def jit_warmup(case_path: Path = WAVE_CASE, n: int = 2000, steps: int = 2) -> float:
+    """A few steps of the case at about n particles, so that the JIT-compiled kernels are
+    compiled (or loaded from numba's cache) before anything is timed; returns its wall time."""
+    from overwash.bodies.paddle import PaddleMotion
+    from overwash.geometry import build_particles
+    from overwash.isph.step import ISPHStep
+
+    t0 = time.perf_counter()
+    case = build(n, case_path)
+    p = build_particles(case)
+    pd = case.geometry.paddle
+    step = ISPHStep(case, p, PaddleMotion(pd) if pd is not None else None)
+    t = 0.0
+    for _ in range(steps):
+        dt, _ = step.stable_dt()
+        step.advance(t, dt)
+        t += dt
+    return time.perf_counter() - t0

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import WAVE_CASE, build, header, peak_rss_bytes, rss_bytes
+from _common import WAVE_CASE, build, header, jit_warmup, peak_rss_bytes, rss_bytes
 
 DEFAULT_N = [10_000, 30_000, 100_000, 300_000, 1_000_000]
 TINY_N = 2000
@@ -45,16 +45,7 @@ def child(n_target: int, steps: int, warmup: int, case_path: Path) -> int:
     from overwash.isph.step import ISPHStep
 
     rss_imports = rss_bytes()
-    # JIT warm-up on a tiny basin: compiled (or cache-loaded) code is then part of the baseline
-    tiny = build(TINY_N, case_path)
-    tp = build_particles(tiny)
-    ts = ISPHStep(tiny, tp, PaddleMotion(tiny.geometry.paddle))
-    t = 0.0
-    for _ in range(2):
-        dt, _ = ts.stable_dt()
-        ts.advance(t, dt)
-        t += dt
-    del ts, tp, tiny
+    jit_warmup(case_path, TINY_N)  # compiled (or cache-loaded) code: part of the baseline
     rss_base = rss_bytes()
 
     case = build(n_target, case_path)
