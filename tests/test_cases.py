@@ -106,3 +106,17 @@ def test_case_reference_doc_matches_schema():
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "case-reference.md").read_text()
     assert doc.strip() == reference().strip(), "regenerate: python -m overwash.case.reference > docs/case-reference.md"
+
+
+def test_dam_break_is_pysphs_geometry():
+    # bench/vs_pysph.py compares this case with PySPH's dam_break_2d.py: a 1 m x 2 m column
+    # against the left wall of a 4 m x 4 m tank open at the top, rho0 1000, g 9.81, to 0.6 s
+    case = load_case(CASES / "dam_break.toml")
+    assert case.fluid.density == 1000.0 and case.fluid.gravity == 9.81
+    (region,) = case.geometry.fluid
+    assert region.polygon == [(0.0, 0.0), (1.0, 0.0), (1.0, 2.0), (0.0, 2.0), (0.0, 0.0)]
+    (wall,) = case.geometry.wall
+    assert wall.polyline == [(0.0, 4.0), (0.0, 0.0), (4.0, 0.0), (4.0, 4.0)]
+    assert wall.solid_side == "right"
+    assert case.geometry.paddle is None and case.geometry.plate is None
+    assert case.resolution.dx == 0.03 and case.time.end_time == 0.6
