@@ -336,5 +336,30 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
                    h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
-                   0.0, indptr, cols, vals, rhs)
+                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs)
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))
+
+
+def test_surface_pressure_offset_puts_p0_at_the_waters_edge():
+    """With p = rho g dx/2 on the surface row (the edge is dx/2 above it), the inner rows must
+    see that value too: the hydrostatic solution is then rho g (y_top + dx/2 - y) everywhere."""
+    from overwash.isph.ppe import surface_pressure
+
+    b = box()
+    p = b.p
+    nf = p.n_fluid
+    dt = 1e-3
+    pos_star, _, out, _, _ = b.at_rest(dt)
+    sp = surface_pressure(out["normal"], out["div_r"], nf, p.rho0, b.g, p.dx)
+    A, rhs = assemble(pos_star, nf, b.nb, out["dwr"], out["surface"], out["rho_star"], p.rho0,
+                      p.mass, b.h, b.kid, b.g, p.wall_acc, out["div_u"], dt, surface_pressure=sp)
+    pres = spla.spsolve(A.tocsc(), rhs)
+    y = p.pos[:nf, 1]
+    rho_g = p.rho0 * b.case.fluid.gravity
+    ref = rho_g * (y.max() + 0.5 * p.dx - y)
+    surf = out["surface"][:nf] == 1
+    top = surf & (y > y.max() - 0.1 * p.dx) & (p.pos[:nf, 0] > 3 * b.h) & (p.pos[:nf, 0] < 2 - 3 * b.h)
+    assert np.allclose(pres[top], 0.5 * rho_g * p.dx)
+    inner = ~surf
+    # the same accuracy as with p = 0 on the surface row (test above), now about the true edge
+    assert (np.abs(pres[inner] - ref[inner]) / ref[inner]).max() < 0.006

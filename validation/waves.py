@@ -122,17 +122,22 @@ def main(argv=None):
     print(f"dx = {rows[0]['dx'] if rows else a.dx} m; gauges at x = {GAUGES} m; lambda_phase from the gauges, lambda_3.5T from "
           "the profile at t = 3.5 T")
     hdr = ("case", "lam_phase", "lam_3.5T", "lam_lin", "lam_NL(H)", "lam_paper", "A", "A_1st",
-           "A_lin", "A_paper", "err_lam", "err_A")
+           "A_lin", "A_lin+visc", "A_paper", "err_lam", "err_A", "err_A_visc")
     print("| " + " | ".join(hdr) + " |")
     print("|" + "---|" * len(hdr))
     for r in rows:
         nl = "breaking" if r["lam_nonlinear"] is None else f"{r['lam_nonlinear']:.3f}"
         pl, pa = (f"{r['paper'][0]:.2f}", f"{r['paper'][1]:.3f}") if r["paper"] else ("-", "-")
         print(f"| {r['name']} | {r['lam_phase']:.3f} | {r['lam_profile']:.3f} | {r['lam_linear']:.3f} | "
-              f"{nl} | {pl} | {r['A']:.4f} | {r['A_harmonic']:.4f} | {r['A_linear']:.4f} | {pa} | {100 * r['err_lam']:+.2f} % | "
-              f"{100 * r['err_A']:+.2f} % |")
+              f"{nl} | {pl} | {r['A']:.4f} | {r['A_harmonic']:.4f} | {r['A_linear']:.4f} | "
+              f"{r['A_linear_viscous']:.4f} | {pa} | {100 * r['err_lam']:+.2f} % | "
+              f"{100 * r['err_A']:+.2f} % | {100 * r['err_A_viscous']:+.2f} % |")
+    print("A_lin+visc: linear theory damped by the case's viscosity between the paddle and each "
+          "gauge (theory.progressive_wave_damping), averaged over the gauges")
     small = [r for r in rows if r["stroke"] < 0.05]
     if small:
+        worst_v = max(max(abs(r["err_lam"]), abs(r["err_A_viscous"])) for r in small)
+        print(f"small_amplitude_max_rel_error_viscous_theory={worst_v:.4f}")
         worst = max(max(abs(r["err_lam"]), abs(r["err_A"])) for r in small)
         print(f"small_amplitude_max_rel_error={worst:.4f}")
     return 0

@@ -24,6 +24,8 @@ __all__ = [
     "group_velocity",
     "piston_amplitude",
     "piston_transfer",
+    "progressive_wave_damping",
+    "standing_wave_damping",
     "stream_function_wavelength",
     "wave_theory",
     "wavelength",
@@ -135,6 +137,49 @@ def group_velocity(period: float, depth: float, g: float = 9.81) -> float:
     # 2kd/sinh(2kd) underflows harmlessly to 0 in deep water; guard overflow.
     ratio = two_kd / math.sinh(two_kd) if two_kd < 700.0 else 0.0
     return 0.5 * c * (1.0 + ratio)
+
+
+def progressive_wave_damping(period: float, depth: float, nu: float, g: float = 9.81) -> float:
+    """Spatial amplitude decay rate [1/m] of a linear progressive wave in a viscous fluid.
+
+    A(x) = A(0) exp(-kappa x) with kappa = gamma / c_g, where the temporal rate gamma is the sum
+    of the interior dissipation of the potential flow, 2 nu k^2 (Lamb, Hydrodynamics, 1932,
+    §348), and the laminar boundary layer on a no-slip bottom, k sqrt(nu omega / 2) / sinh(2kd)
+    (Hunt 1952; Mei, Stiassnie & Yue, Theory and Applications of Ocean Surface Waves, §9). Valid
+    while the boundary layer sqrt(2 nu / omega) is thin against the depth.
+    """
+    _check_positive(period=period, depth=depth, g=g)
+    omega = 2.0 * math.pi / period
+    k = wavenumber(period, depth, g)
+    gamma = 2.0 * nu * k * k + k * math.sqrt(nu * omega / 2.0) / math.sinh(2.0 * k * depth)
+    return gamma / group_velocity(period, depth, g)
+
+
+def standing_wave_damping(length: float, depth: float, nu: float, mode: int = 1,
+                          g: float = 9.81) -> float:
+    """Temporal amplitude decay rate [1/s] of the n-th standing wave in a closed 2D tank.
+
+    The tank is `length` long with no-slip bottom and end walls; eta = a cos(k x) cos(omega t),
+    k = n pi / length. gamma = 2 nu k^2 (interior, Lamb §348) + D / (2 E), with E = rho g a^2 L / 4
+    the wave energy and D the mean dissipation of the laminar boundary layers, rho/2
+    sqrt(nu omega / 2) U^2 per unit area under a slip velocity of amplitude U (Lamb §347):
+    U = a omega sin(kx) / sinh(kd) on the bottom and a omega sinh(k(y + d)) / sinh(kd) on each end
+    wall.
+    """
+    _check_positive(length=length, depth=depth, g=g)
+    if mode < 1:
+        raise ValueError("mode must be >= 1")
+    k = mode * math.pi / length
+    omega = math.sqrt(g * k * math.tanh(k * depth))
+    s = math.sqrt(nu * omega / 2.0)
+    # with a = 1, rho = 1: slip-velocity squared integrated along the bottom and the two walls
+    kd = k * depth
+    u2 = (omega / math.sinh(kd)) ** 2 if kd < 350.0 else 0.0
+    bottom = u2 * length / 2.0
+    # u2 (sinh(2kd) / 4k - d/2) per wall, written without the overflowing sinh(2kd)
+    walls = 2.0 * (omega ** 2 / (2.0 * k * math.tanh(kd)) - u2 * depth / 2.0)
+    energy = g * length / 4.0
+    return 2.0 * nu * k * k + 0.5 * s * (bottom + walls) / (2.0 * energy)
 
 
 def piston_transfer(kd: float) -> float:

@@ -126,6 +126,91 @@ def still_water_checks(r: dict, s: Settings) -> list[Check]:
 
 
 # -- waves ----------------------------------------------------------------------------------
+def standing_wave_case(dx: float, amplitude: float, end_time: float, viscosity: float,
+                       length: float = 1.0, depth: float = 0.5, max_dt: float = 2.5e-3):
+    """A closed tank released from rest with eta = a cos(pi x / L): its first standing mode."""
+    import json
+
+    from .case import loads_case
+
+    xs = np.linspace(length, 0.0, 201)
+    top = [[float(x), float(depth + amplitude * math.cos(math.pi * x / length))] for x in xs]
+    poly = [[0.0, 0.0], [length, 0.0]] + top + [[0.0, 0.0]]
+    return loads_case(f"""
+name = "standing_wave"
+description = "first standing mode of a {length} m x {depth} m tank, a = {amplitude} m"
+[fluid]
+viscosity = {viscosity}
+[resolution]
+dx = {dx}
+[[geometry.fluid]]
+polygon = {json.dumps(poly)}
+[[geometry.wall]]
+polyline = [[0.0, {depth + 0.3}], [0.0, 0.0], [{length}, 0.0], [{length}, {depth + 0.3}]]
+solid_side = "right"
+[time]
+end_time = {end_time}
+max_dt = {max_dt}
+[output]
+gauges = [{0.1 * length}, {0.9 * length}]
+probe_interval = 0.01
+snapshots = false
+""")
+
+
+def standing_wave(dx: float, amplitude: float, end_time: float, viscosity: float, out: Path,
+                  length: float = 1.0, depth: float = 0.5) -> dict:
+    """Run the standing wave; fit its decay rate and frequency at the two gauges.
+
+    The gauge records are fitted with c + A exp(-b t) cos(w t + phi) (the two gauges, at x = 0.1 L
+    and 0.9 L, are in antiphase; each is fitted and the rates averaged), and compared with linear
+    theory, omega^2 = g k tanh(k d), and the laminar viscous decay of
+    theory.standing_wave_damping (interior plus no-slip bottom and end walls).
+    """
+    from scipy.optimize import curve_fit
+
+    from .simulation import Simulation
+    from .theory import standing_wave_damping
+
+    case = standing_wave_case(dx, amplitude, end_time, viscosity, length, depth)
+    g = case.fluid.gravity
+    k = math.pi / length
+    omega = math.sqrt(g * k * math.tanh(k * depth))
+    t0 = time.perf_counter()
+    sim = Simulation(case, out, progress=False)
+    sim.run()
+    wall = time.perf_counter() - t0
+    t, eta, _, _ = sim.probes.as_arrays()
+
+    def model(t, A, b, w, ph, c):
+        return A * np.exp(-b * t) * np.cos(w * t + ph) + c
+
+    rates, freqs = [], []
+    for gi, x in enumerate(case.output.gauges):
+        e = eta[:, gi] - depth
+        a0 = amplitude * math.cos(k * x)
+        p, _ = curve_fit(model, t, e, p0=[a0, 0.05, omega, 0.0, 0.0], maxfev=20000)
+        rates.append(p[1])
+        freqs.append(p[2])
+    rate, freq = float(np.mean(rates)), float(np.mean(freqs))
+    theory_rate = standing_wave_damping(length, depth, viscosity, 1, g)
+    period = 2 * math.pi / omega
+    return dict(dx=dx, amplitude=amplitude, viscosity=viscosity, end_time=end_time,
+                n_fluid=sim.particles.n_fluid, steps=sim.iteration, wall_time=wall,
+                decay_rate=rate, decay_rate_theory=theory_rate,
+                decay_rel_error=rate / theory_rate - 1,
+                loss_per_period=1 - math.exp(-rate * period),
+                loss_per_period_theory=1 - math.exp(-theory_rate * period),
+                omega=freq, omega_linear=omega, omega_rel_error=freq / omega - 1,
+                lost=int(sim.particles.n_fluid - inside_tank(sim.particles, length)))
+
+
+def inside_tank(p, length: float) -> int:
+    nf = p.n_fluid
+    x, y = p.pos[:nf, 0], p.pos[:nf, 1]
+    return int(((x > -0.01) & (x < length + 0.01) & (y > -0.01)).sum())
+
+
 def window(period, cg, x_first, x_last, transient_periods, end):
     """Whole periods after the wave front (c_g) plus a transient has passed the farthest gauge
     and before a reflection from the beach toe could return to the nearest one."""
@@ -185,7 +270,7 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
                            wavelength_from_profile)
     from .case import load_case
     from .probes import surface_elevation
-    from .theory import group_velocity, piston_amplitude, wavelength
+    from .theory import group_velocity, piston_amplitude, progressive_wave_damping, wavelength
 
     spec = WAVE_CASES[name]
     T = spec["period"]
@@ -212,6 +297,11 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
                lam_linear=wavelength(T, DEPTH), A_linear=piston_amplitude(T, DEPTH, spec["stroke"]))
     res["err_lam"] = res["lam_phase"] / res["lam_linear"] - 1
     res["err_A"] = res["A"] / res["A_linear"] - 1
+    # linear theory with the viscous decay of the case's nu along the gauges (paddle at x = 0)
+    kappa = progressive_wave_damping(T, DEPTH, case.fluid.viscosity, case.fluid.gravity)
+    res["A_linear_viscous"] = res["A_linear"] * float(np.mean(np.exp(-kappa * np.asarray(xs_g))))
+    res["err_A_viscous"] = res["A"] / res["A_linear_viscous"] - 1
+    res["viscosity"] = case.fluid.viscosity
     return res, (ts, pos, data), case
 
 

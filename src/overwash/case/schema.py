@@ -269,6 +269,15 @@ class Solver(_Strict):
     shifting_coefficient: Real | None = Field(
         None, ge=0, description="c in the shifting law; default 2 for 'velocity', 0.5 for 'lind'"
     )
+    free_surface_band: Real = Field(
+        0.2, ge=0, le=0.5,
+        description="width of the div r band above the threshold over which a row blends from "
+        "p = 0 into the Poisson row (Skillen et al. 2013; 0.2 in ISPH_DualSPHysics); 0 = sharp",
+    )
+    shifting_velocity_correction: Bool = Field(
+        False, description="carry the velocity with a shifted particle, u += dr . grad u "
+        "(Lind et al. 2012's Taylor correction)",
+    )
 
     @model_validator(mode="after")
     def _threshold(self) -> "Solver":

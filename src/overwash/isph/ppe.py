@@ -53,8 +53,8 @@ def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
 
 @njit(parallel=True, cache=True)
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
-               gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, indptr, cols, vals,
-               rhs):
+               gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
+               band_width, dirichlet, indptr, cols, vals, rhs):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
         start = indptr[i]
@@ -83,6 +83,8 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                     cols[k] = j
                     vals[k] = c
                     k += 1
+                else:
+                    known -= c * dirichlet[j]  # the surface neighbour's known pressure
             else:
                 c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
                 # p_i - p_w with p_w mirrored from p_i: only the hydrostatic part remains
@@ -98,6 +100,14 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 vals[a] = 0.0
         else:
             vals[start] = diag
+            if band_width > 0.0 and div_r[i] < band_start + band_width:
+                # Skillen et al. (2013): blend from p = 0 at the surface threshold to the full
+                # Poisson row over a band of div r, so that a particle crossing the threshold
+                # does not switch its pressure on and off. Scaling only the diagonal by 1/w
+                # keeps the matrix symmetric: p_i -> w (the Poisson value) as w -> 0.
+                q = max(0.0, (div_r[i] - band_start) / band_width)
+                w = 0.5 * (1.0 - math.cos(math.pi * q))
+                vals[start] = diag / max(w, 1e-3)
             rhs[i] = known - div_u[i] / dt
             if div_r[i] > FULL_SUPPORT_DIV_R:
                 # density-invariant part of the source (Asai et al. 2012): pulls the particle
@@ -120,13 +130,16 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
-             surface_pressure=None):
+             surface_pressure=None, band=(0.0, 0.0)):
     """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below).
 
     surface_pressure: the Dirichlet value of each free-surface row (default 0); see
-    :func:`surface_pressure`.
+    :func:`surface_pressure`. band: (threshold, width) of div r over which inner rows blend
+    into the free-surface condition (width 0: a sharp threshold); needs div_r.
     """
     extra = _density_args(n_fluid, kernel_density, div_r, density_relaxation)
+    extra = extra + (float(band[0]), float(band[1]) if div_r is not None else 0.0,
+                     np.zeros(n_fluid) if surface_pressure is None else surface_pressure)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                        wall_acc, div_u, dt, *extra)
     floating = unanchored_rows(A)
@@ -173,13 +186,15 @@ def unanchored_rows(A) -> np.ndarray:
 
 
 def _density_args(n_fluid, kernel_density, div_r, density_relaxation):
+    dr = np.zeros(n_fluid) if div_r is None else div_r
     if kernel_density is None or density_relaxation == 0.0:
-        return np.ones(n_fluid), np.zeros(n_fluid), 0.0
-    return kernel_density, div_r, float(density_relaxation)
+        return np.ones(n_fluid), dr, 0.0
+    return kernel_density, dr, float(density_relaxation)
 
 
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
-              div_u, dt, kernel_density, div_r, density_relaxation):
+              div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
+              dirichlet):
     counts = np.empty(n_fluid, dtype=np.int64)
     _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
     indptr = np.empty(n_fluid + 1, dtype=np.int64)
@@ -191,7 +206,7 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     rhs = np.empty(n_fluid)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
-               density_relaxation, indptr, cols, vals, rhs)
+               density_relaxation, band_start, band_width, dirichlet, indptr, cols, vals, rhs)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = True

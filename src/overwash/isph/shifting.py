@@ -26,7 +26,14 @@ SHIFTING_LAWS = {"lind": LIND, "velocity": VELOCITY}
 
 @njit(parallel=True, cache=True)
 def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
-          div_r, surface, normal, shift_out):
+          div_r, surface, normal, correction, taylor, shift_out, dvel_out):
+    """Shift of each fluid particle into shift_out and, with `taylor`, the change of its
+    velocity that carries the velocity field along (u(r + dr) = u + dr . grad u) into dvel_out.
+
+    Without that correction a shifted particle keeps the velocity of the place it left, which
+    diffuses momentum wherever shifting acts (everywhere in a wave). grad u is the
+    kernel-gradient-corrected difference form (exact for linear fields).
+    """
     w_dx = kernel_w(dx, h, kernel_id)
     for i in prange(n_fluid):
         if law == LIND:
@@ -35,10 +42,16 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
             D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
         shift_out[i, 0] = 0.0
         shift_out[i, 1] = 0.0
+        dvel_out[i, 0] = 0.0
+        dvel_out[i, 1] = 0.0
         if div_r[i] < 1.0:
             continue
         gx = 0.0
         gy = 0.0
+        uxx = 0.0
+        uxy = 0.0
+        uyx = 0.0
+        uyy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
             rx = pos[i, 0] - pos[j, 0]
@@ -50,6 +63,15 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
             dwdr = kernel_dwdr(r, h, kernel_id)
             gx += vol * f * dwdr * rx / r
             gy += vol * f * dwdr * ry / r
+            if taylor:
+                dwx = vol * dwdr * rx / r
+                dwy = vol * dwdr * ry / r
+                dux = vel[j, 0] - vel[i, 0]
+                duy = vel[j, 1] - vel[i, 1]
+                uxx += dux * dwx
+                uxy += dux * dwy
+                uyx += duy * dwx
+                uyy += duy * dwy
         sx = -D * gx
         sy = -D * gy
         if surface[i] == 1 or div_r[i] < SURFACE_BAND:
@@ -67,4 +89,16 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
             sy *= cap / mag
         shift_out[i, 0] = sx
         shift_out[i, 1] = sy
+        if taylor:
+            # grad u corrected: (grad u)_a,b = sum_c G_a,c C_c,b with C the correction matrix
+            c0 = correction[i, 0]
+            c1 = correction[i, 1]
+            c2 = correction[i, 2]
+            c3 = correction[i, 3]
+            gxx = c0 * uxx + c2 * uxy
+            gxy = c1 * uxx + c3 * uxy
+            gyx = c0 * uyx + c2 * uyy
+            gyy = c1 * uyx + c3 * uyy
+            dvel_out[i, 0] = gxx * sx + gxy * sy
+            dvel_out[i, 1] = gyx * sx + gyy * sy
         # positions are updated by the caller after all shifts are known (no race)

@@ -79,6 +79,7 @@ class ISPHStep:
         self.rho_star = np.full(n, particles.rho0)
         self.normal = np.zeros((n, 2))
         self.shift = np.zeros((nf, 2))
+        self.shift_dvel = np.zeros((nf, 2))
         self.correction = np.zeros((n, 4))
         self.kernel_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
@@ -238,7 +239,9 @@ class ISPHStep:
                         self.g, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
                         s.density_relaxation,
                         surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
-                        if s.surface_pressure == "offset" else None)
+                        if s.surface_pressure == "offset" else None,
+                        band=(s.free_surface_threshold, s.free_surface_band)
+                        if s.free_surface == "divergence" else (0.0, 0.0))
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
         x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf])
@@ -260,8 +263,11 @@ class ISPHStep:
         if s.shifting:
             shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
                   SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
-                  self.normal, self.shift)
+                  self.normal, self.correction, s.shifting_velocity_correction, self.shift,
+                  self.shift_dvel)
             p.pos[:nf] += self.shift
+            if s.shifting_velocity_correction:
+                p.vel[:nf] += self.shift_dvel
         if self.plate is not None:
             a, b = self.plate_range
             p.pos[a:b] = self.plate.positions()
