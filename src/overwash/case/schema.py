@@ -239,11 +239,11 @@ class Solver(_Strict):
         None, gt=0, description="default 1.5 for 'divergence', 0.9 for 'density'"
     )
     surface_pressure: Literal["zero", "offset"] = Field(
-        "zero",
-        description="Dirichlet value on free-surface particles: 'zero' (the paper), or 'offset' "
-        "rho g dx/2 along the outward normal (p = 0 at the water's edge, half a spacing out; right "
-        "for water at rest and a floating plate's buoyancy, but it made spurious waves in the wave "
-        "basin: experimental, see docs/numerics.md)",
+        "offset",
+        description="Dirichlet value on free-surface particles: 'offset' rho g dx/2 along the "
+        "outward normal (p = 0 at the water's edge, half a spacing outside them: exact "
+        "hydrostatics and a floating plate's buoyancy), or 'zero' (the paper: the pressure field "
+        "sits rho g dx/2 low); see docs/numerics.md",
     )
     pressure_gradient: Literal["corrected", "difference", "symmetric"] = Field(
         "corrected",

@@ -12,7 +12,8 @@ multigrid handle well. Note: the paper's Eqs. 18-19 omit 1/dt on the source; it 
 here (dimensional consistency, and Eq. 22 then carries dt).
 
 Solvers:
-- "amg": CG preconditioned by a pyamg smoothed-aggregation V-cycle; the hierarchy is kept
+- "amg": CG preconditioned by a pyamg smoothed-aggregation V-cycle (energy-minimising
+  prolongation smoothing); the hierarchy is kept
   across steps (the system size is fixed, the operator changes slowly) and rebuilt once the
   iteration count exceeds `rebuild_factor` times the count seen right after a rebuild.
 - "jacobi_cg": CG with a diagonal preconditioner.
@@ -105,9 +106,12 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 # Poisson row over a band of div r, so that a particle crossing the threshold
                 # does not switch its pressure on and off. Scaling only the diagonal by 1/w
                 # keeps the matrix symmetric: p_i -> w (the Poisson value) as w -> 0.
+                # The blend goes to the particle's own surface value (its offset pressure, or 0),
+                # not to 0: otherwise a band row would sit below the surface rows around it.
                 q = max(0.0, (div_r[i] - band_start) / band_width)
-                w = 0.5 * (1.0 - math.cos(math.pi * q))
-                vals[start] = diag / max(w, 1e-3)
+                w = max(0.5 * (1.0 - math.cos(math.pi * q)), 1e-3)
+                vals[start] = diag / w
+                known += (1.0 / w - 1.0) * diag * dirichlet[i]
             rhs[i] = known - div_u[i] / dt
             if div_r[i] > FULL_SUPPORT_DIV_R:
                 # density-invariant part of the source (Asai et al. 2012): pulls the particle
@@ -291,7 +295,10 @@ class PressureSolver:
         state = np.random.get_state()
         np.random.seed(12345)
         try:
-            self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500)
+            # energy-minimising prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's
+            # systems at dx = 0.01 m (62,500 unknowns), with a cheaper setup (docs/performance.md)
+            self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500,
+                                                         smooth="energy")
             self._ml_source = A
         finally:
             np.random.set_state(state)
