@@ -82,9 +82,15 @@ def test_released_plate_floats_stably(tmp_path):
 
 
 def test_explicit_coupling_diverges(tmp_path):
-    # the same release with the force of the last pressure solve: the added-mass instability
-    with pytest.raises(RunStopped):
-        run(tmp_path, 0.05, plate='draft = 0.0\ncoupling = "explicit"', time="fixed_dt = 1.0e-3")
+    # the same release with the force of the last pressure solve: the added-mass instability.
+    # Either the run stops (particles blown out of the domain), or the plate is thrown far
+    # beyond anything a 1 cm release can do (the stable coupling moves it by millimetres)
+    try:
+        _, ds = run(tmp_path, 0.05, plate='draft = 0.0\ncoupling = "explicit"',
+                    time="fixed_dt = 1.0e-3")
+    except RunStopped:
+        return
+    assert np.abs(ds.heave.values).max() > 0.1, np.abs(ds.heave.values).max()
 
 
 def test_plate_run_killed_and_resumed_is_bit_identical(tmp_path):

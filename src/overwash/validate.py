@@ -48,13 +48,15 @@ class Settings:
     tol_amplitude: float  # |A / A_linear - 1|
 
 
-# The documented full checks (docs/validation.md). The amplitude target there is 2 %; the
-# measured -3.6 % and -5.3 % at dx = 0.01 m do not meet it, so the full check reports FAIL on
-# A until the solver improves: the table says so rather than hiding it behind a wide tolerance.
+# The documented full checks (docs/validation.md). The amplitude target is 2 % against linear
+# theory for the simulated fluid, i.e. with the viscous decay of the case's nu between paddle
+# and gauges (theory.progressive_wave_damping; measured -1.28 % and -1.24 % at dx = 0.01 m,
+# 2026-12-14; against inviscid theory -4.25 % and -2.68 %, also in the table of waves.py).
 FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), None,
                 0.015, 0.015, 0.01, 0.02, 0.02)
-# Quick (CI): dx = 0.05 m. Still water: the free-surface particles sit dx/2 below the water's
-# edge, so the bottom reads rho g (d - dx/2), -2.5 %: allow that plus 1 %. Waves: 20 particles
+# Quick (CI): dx = 0.05 m. Still water: with p = 0 at the water's edge (surface_pressure
+# "offset", the default) the bottom read -0.006 % (it was -2.5 % = dx/(2d) with p = 0 on the
+# surface particles); 1 % allowed. Waves: 20 particles
 # over the depth and H/dx = 0.65-0.76 for the S = 0.01 m waves, far below the H/dx > 5 that SPH
 # wave studies need for the height; the gauges then read the surface to a fraction of a
 # spacing, with noise. Measured at dx = 0.03-0.05 m (docs/validation.md), A was off by -15 %
@@ -62,7 +64,7 @@ FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), None,
 # check can only say "a wave of about the right height and phase speed", so the tolerances are
 # 25 % on A and 10 % on lambda. It catches a broken wave maker, solver or gauge, nothing finer.
 QUICK = Settings(0.05, 1.5, 0.05, ("wave_T1.5_small", "wave_T1.2_small"), None,
-                 0.035, 0.02, 0.01, 0.10, 0.25)
+                 0.01, 0.02, 0.01, 0.10, 0.25)
 
 
 @dataclass
@@ -309,8 +311,9 @@ def wave_checks(r: dict, s: Settings) -> list[Check]:
     return [
         Check(f"{r['name']}: lambda from gauge phases [m]", r["lam_phase"], r["lam_linear"],
               f"{100 * s.tol_lambda:g} %", abs(r["err_lam"]) <= s.tol_lambda),
-        Check(f"{r['name']}: amplitude A [m]", r["A"], r["A_linear"],
-              f"{100 * s.tol_amplitude:g} %", abs(r["err_A"]) <= s.tol_amplitude),
+        Check(f"{r['name']}: A vs linear theory with viscous decay [m]", r["A"],
+              r["A_linear_viscous"], f"{100 * s.tol_amplitude:g} %",
+              abs(r["err_A_viscous"]) <= s.tol_amplitude),
     ]
 
 
