@@ -105,8 +105,7 @@ def still_water(dx: float, end_time: float, out: Path, progress: bool = False) -
     bottom = int(np.argmin(probes[:, 1]))
     slope, _ = np.polyfit(probes[:, 1], p_mean, 1)
     speed = float(np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max())
-    inside = (p.pos[:nf, 0] > -0.01) & (p.pos[:nf, 0] < 2.01) & (p.pos[:nf, 1] > -0.01)
-    return dict(dx=dx, end_time=sim.t, n_fluid=nf, lost=int(n0 - inside.sum()),
+    return dict(dx=dx, end_time=sim.t, n_fluid=nf, lost=int(n0 - inside_tank(p, 2.0)),
                 bottom_pressure=float(p_mean[bottom]), bottom_theory=float(p_theory[bottom]),
                 bottom_rel_error=float(p_mean[bottom] / p_theory[bottom] - 1),
                 profile_slope=float(-slope), rho_g=rho * g,
@@ -208,6 +207,7 @@ def standing_wave(dx: float, amplitude: float, end_time: float, viscosity: float
 
 
 def inside_tank(p, length: float) -> int:
+    """Fluid particles still inside a tank [0, length] (1 cm of slack) with its bottom at 0."""
     nf = p.n_fluid
     x, y = p.pos[:nf, 0], p.pos[:nf, 1]
     return int(((x > -0.01) & (x < length + 0.01) & (y > -0.01)).sum())

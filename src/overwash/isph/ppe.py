@@ -62,7 +62,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
         if surface[i] == 1:
             cols[start] = i
             vals[start] = 1.0
-            rhs[i] = 0.0
+            rhs[i] = dirichlet[i]
             continue
         diag = 0.0
         known = 0.0
@@ -154,10 +154,6 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         surface[floating] = 1
         A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                            wall_acc, div_u, dt, *extra)
-    if surface_pressure is not None:
-        rows = np.nonzero(surface[:n_fluid] == 1)[0]
-        rows = rows[np.diff(A.indptr)[rows] == 1]
-        rhs[rows] = surface_pressure[rows]
     return A, rhs
 
 
