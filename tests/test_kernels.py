@@ -142,3 +142,17 @@ def test_lattice_partition_of_unity(kernel, h_factor, tol):
 def test_sinc5_lattice_sum_at_h_1p2_within_1e_2():
     # the brief's criterion (1e-2) for the paper's kernel at the default h = 1.2 dx
     assert abs(_lattice_sum(0.012, 0.01, "sinc5") - 1.0) < 1e-2
+
+
+@pytest.mark.parametrize("h", [0.006, 1.0])
+def test_sinc5_table_matches_the_closed_form(h):
+    """The hot loops read sinc5 from a cubic Hermite table in q^2: it must be the closed form."""
+    from overwash.kernels import kernel_w_dwdr, sinc5_exact
+
+    q = np.linspace(0.0, 2.0, 20001)[:-1]
+    f, fp = sinc5_exact(q)
+    got = np.array([kernel_w_dwdr(float(x) * h, h, KERNEL_IDS["sinc5"]) for x in q])
+    c = SINC5_ALPHA_2D / h**2
+    assert np.abs(got[:, 0] / c - f).max() < 1e-10  # of W(0) = c
+    assert np.abs(got[:, 1] * h / c - fp).max() < 1e-8  # of max |f'| = 1.27
+    assert (got[:, 1] <= 0.0).all() and (got[:, 0] >= 0.0).all()

@@ -363,3 +363,32 @@ def test_surface_pressure_offset_puts_p0_at_the_waters_edge():
     inner = ~surf
     # the same accuracy as with p = 0 on the surface row (test above), now about the true edge
     assert (np.abs(pres[inner] - ref[inner]) / ref[inner]).max() < 0.006
+
+
+def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components():
+    import scipy.sparse.csgraph as csgraph
+
+    from overwash.isph.ppe import unanchored_rows
+
+    rng = np.random.default_rng(7)
+    blocks, anchored_blocks = [], []
+    for k in range(12):
+        m = int(rng.integers(1, 40))
+        # a path-graph Laplacian (pure Neumann: rows sum to zero), anchored in half the blocks
+        L = sp.diags([-np.ones(m - 1), np.r_[1.0, 2.0 * np.ones(m - 2), 1.0] if m > 1 else [0.0],
+                      -np.ones(m - 1)], [-1, 0, 1]).tolil()
+        if k % 2 == 0:
+            L[m // 2, m // 2] += 1.0
+        anchored_blocks.append(k % 2 == 0)
+        blocks.append(L.tocsr())
+    A = sp.block_diag(blocks, format="csr")
+    perm = rng.permutation(A.shape[0])  # scatter the blocks over the rows
+    A = A[perm][:, perm].tocsr()
+    A.sort_indices()
+    ncomp, labels = csgraph.connected_components(A, directed=False)
+    diag = A.diagonal()
+    off = np.asarray(abs(A).sum(axis=1)).ravel() - np.abs(diag)
+    has_anchor = np.bincount(labels, weights=diag - off > 1e-6 * np.abs(diag), minlength=ncomp) > 0
+    expected = np.nonzero(~has_anchor[labels])[0]
+    got = unanchored_rows(A)
+    assert len(expected) > 0 and np.array_equal(got, expected)

@@ -7,6 +7,14 @@ Wendland C2 (alpha = 7 / (4 pi)) is offered as the usual alternative.
 
 The functions here are plain @njit functions so that CPU kernels (and later GPU kernels) call the
 same code; `kernel_id` selects the kernel without recompiling.
+
+The hot loops evaluate the sinc5 kernel from a table in s = q^2: a sine and a cosine per pair
+and pass were most of the cost of the particle passes (three passes took 0.25 s of a 0.7 s
+step at 2.6e5 particles). f(q) = sinc(pi q/2)^5 is a smooth, even function of q, hence of s;
+it is interpolated by cubic Hermite polynomials from its values and s-derivatives at 1024
+intervals (a 16 kB table), and dW/dr is the derivative of that interpolant (f'(q) = 2 q df/ds),
+so W and its gradient stay consistent. The table agrees with the closed form to ~1e-11 of
+W(0) (tests/test_kernels.py); `sinc5_exact` keeps the closed form.
 """
 from __future__ import annotations
 
@@ -23,6 +31,48 @@ KERNEL_IDS = {"sinc5": SINC5, "wendland_c2": WENDLAND_C2}
 SINC5_ALPHA_2D = 0.7103794637386792
 WENDLAND_C2_ALPHA_2D = 7.0 / (4.0 * math.pi)
 SUPPORT = 2.0  # support radius in units of h
+TABLE_INTERVALS = 1024
+
+
+def sinc5_exact(q):
+    """f(q) = sinc(pi q / 2)^5 and f'(q), closed form, vectorised (W = alpha_d f / h^2)."""
+    q = np.asarray(q, dtype=np.float64)
+    a = 0.5 * np.pi * q
+    small = a < 1e-4
+    safe = np.where(small, 1.0, a)
+    s = np.where(small, 1.0 - a * a / 6.0, np.sin(safe) / safe)
+    dsda = np.where(small, -a / 3.0, (safe * np.cos(safe) - np.sin(safe)) / (safe * safe))
+    return s**5, 5.0 * s**4 * dsda * 0.5 * np.pi
+
+
+def _sinc5_table():
+    s = np.linspace(0.0, SUPPORT**2, TABLE_INTERVALS + 1)
+    q = np.sqrt(s)
+    f, fp = sinc5_exact(q)
+    # df/ds = f'(q) / (2 q) -> f''(0) / 2 = -5 pi^2 / 24 at the origin
+    fs = np.where(q > 0, fp / (2.0 * np.where(q > 0, q, 1.0)), -5.0 * np.pi**2 / 24.0)
+    ds = SUPPORT**2 / TABLE_INTERVALS
+    return np.ascontiguousarray(np.stack([f, fs * ds], axis=1))
+
+
+SINC5_TABLE = _sinc5_table()  # columns f and ds * df/ds at s = q^2; a compile-time constant
+_TABLE_SCALE = TABLE_INTERVALS / SUPPORT**2
+
+
+@njit(cache=True, inline="always")
+def _sinc5_lookup(q: float):
+    """f(q) and df/ds (s = q^2) from the cubic Hermite interpolant of the table."""
+    x = q * q * _TABLE_SCALE
+    k = min(int(x), TABLE_INTERVALS - 1)
+    t = x - k
+    f0, d0 = SINC5_TABLE[k, 0], SINC5_TABLE[k, 1]
+    f1, d1 = SINC5_TABLE[k + 1, 0], SINC5_TABLE[k + 1, 1]
+    t2 = t * t
+    f = (f0 + t2 * (2.0 * t - 3.0) * (f0 - f1) + t * (t - 1.0) * ((t - 1.0) * d0 + t * d1))
+    dfdt = 6.0 * t * (t - 1.0) * (f0 - f1) + (t - 1.0) * (3.0 * t - 1.0) * d0 + t * (3.0 * t - 2.0) * d1
+    # f decreases monotonically to 0 at q = 2; keep the interpolant's round-off there from
+    # giving W < 0 or dW/dr > 0 (a positive PPE coefficient)
+    return max(f, 0.0), min(dfdt * _TABLE_SCALE, 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -31,31 +81,21 @@ def kernel_w(r: float, h: float, kernel_id: int) -> float:
     if q >= 2.0:
         return 0.0
     if kernel_id == SINC5:
-        a = 0.5 * math.pi * q
-        s = 1.0 - a * a / 6.0 if a < 1e-4 else math.sin(a) / a
-        return SINC5_ALPHA_2D / (h * h) * s**5
+        return SINC5_ALPHA_2D / (h * h) * _sinc5_lookup(q)[0]
     t = 1.0 - 0.5 * q
     return WENDLAND_C2_ALPHA_2D / (h * h) * t**4 * (2.0 * q + 1.0)
 
 
 @njit(cache=True, inline="always")
 def kernel_w_dwdr(r: float, h: float, kernel_id: int):
-    """W and dW/dr together, with one sine and one cosine (the hot loops need both)."""
+    """W and dW/dr together (the hot loops need both)."""
     q = r / h
     if q >= 2.0:
         return 0.0, 0.0
     if kernel_id == SINC5:
-        a = 0.5 * math.pi * q
-        if a < 1e-4:
-            s = 1.0 - a * a / 6.0
-            dsda = -a / 3.0
-        else:
-            sa = math.sin(a)
-            s = sa / a
-            dsda = (a * math.cos(a) - sa) / (a * a)
-        s4 = s * s * s * s
+        f, fs = _sinc5_lookup(q)
         c = SINC5_ALPHA_2D / (h * h)
-        return c * s4 * s, c * 5.0 * s4 * dsda * (0.5 * math.pi) / h
+        return c * f, c * 2.0 * q * fs / h
     t = 1.0 - 0.5 * q
     c = WENDLAND_C2_ALPHA_2D / (h * h)
     t3 = t * t * t

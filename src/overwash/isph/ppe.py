@@ -12,8 +12,9 @@ multigrid handle well. Note: the paper's Eqs. 18-19 omit 1/dt on the source; it 
 here (dimensional consistency, and Eq. 22 then carries dt).
 
 Solvers:
-- "amg": CG preconditioned by a pyamg smoothed-aggregation V-cycle (energy-minimising
-  prolongation smoothing); the hierarchy is kept
+- "amg": CG preconditioned by a V-cycle on a pyamg smoothed-aggregation hierarchy
+  (energy-minimising prolongation smoothing), the cycle run in Numba (multigrid.py); the
+  hierarchy is kept
   across steps (the system size is fixed, the operator changes slowly) and rebuilt once the
   iteration count exceeds `rebuild_factor` times the count seen right after a rebuild.
 - "jacobi_cg": CG with a diagonal preconditioner.
@@ -27,10 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
+from .multigrid import VCycle, pcg
 from .pairs import mirrored_wall_pressure, ppe_coefficient
 
 FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) full
@@ -174,15 +175,53 @@ def surface_pressure(normal, div_r, n_fluid, rho0, g, dx):
     return np.where(ok, rho0 * 0.5 * dx * np.maximum(-gn, 0.0), 0.0)
 
 
+@njit(parallel=True, cache=True)
+def _anchored_rows(indptr, cols, vals, anchored):
+    for i in prange(len(indptr) - 1):
+        diag = 0.0
+        off = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            if cols[k] == i:
+                diag = vals[k]
+            else:
+                off += abs(vals[k])
+        # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
+        anchored[i] = diag - off > 1e-6 * abs(diag)
+
+
+@njit(cache=True)
+def _reach(indptr, cols, anchored, reached):
+    """Breadth-first search of the matrix graph from every anchored row."""
+    n = len(indptr) - 1
+    queue = np.empty(n, dtype=np.int64)
+    tail = 0
+    for i in range(n):
+        if anchored[i]:
+            reached[i] = True
+            queue[tail] = i
+            tail += 1
+    head = 0
+    while head < tail:
+        i = queue[head]
+        head += 1
+        for k in range(indptr[i], indptr[i + 1]):
+            j = cols[k]
+            if not reached[j]:
+                reached[j] = True
+                queue[tail] = j
+                tail += 1
+
+
 def unanchored_rows(A) -> np.ndarray:
-    """Rows in connected blocks of A with no Dirichlet row and no row coupled to one."""
-    diag = A.diagonal()
-    offsum = np.asarray(abs(A).sum(axis=1)).ravel() - np.abs(diag)
-    # a row coupled to a Dirichlet neighbour only at round-off level does not anchor its block
-    anchored_row = diag - offsum > 1e-6 * np.abs(diag)
-    ncomp, labels = csgraph.connected_components(A, directed=False)
-    anchored = np.bincount(labels, weights=anchored_row, minlength=ncomp) > 0
-    return np.nonzero(~anchored[labels])[0]
+    """Rows in connected blocks of A (structurally symmetric) with no Dirichlet row and no row
+    coupled to one: one O(nnz) pass in Numba (scipy's connected components plus the row sums
+    took half of the assembly time at 2.6e5 unknowns)."""
+    n = A.shape[0]
+    anchored = np.empty(n, dtype=np.bool_)
+    _anchored_rows(A.indptr, A.indices, A.data, anchored)
+    reached = np.zeros(n, dtype=np.bool_)
+    _reach(A.indptr, A.indices, anchored, reached)
+    return np.nonzero(~reached)[0]
 
 
 def _density_args(n_fluid, kernel_density, div_r, density_relaxation):
@@ -295,10 +334,20 @@ class PressureSolver:
             # systems at dx = 0.01 m (62,500 unknowns), with a cheaper setup (docs/performance.md)
             self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500,
                                                          smooth="energy")
+            self._vcycle = VCycle(self._ml)
             self._ml_source = A
         finally:
             np.random.set_state(state)
         self.setups += 1
+
+    def _amg_cg(self, A, b, x0):
+        """CG preconditioned by the kept hierarchy's V-cycle (multigrid.VCycle)."""
+        bnorm = np.linalg.norm(b)
+        if bnorm == 0.0:
+            return np.zeros_like(b), 0, 0.0
+        x, it = pcg(A, b, x0, self._vcycle.apply, self.tolerance, self.max_iterations)
+        res = np.linalg.norm(b - A @ x) / bnorm
+        return x, it, res
 
     def _cg(self, A, b, x0, M):
         it = [0]
@@ -324,12 +373,12 @@ class PressureSolver:
             if self._ml is None or self._ml.levels[0].A.shape != A.shape or stale:
                 self._hierarchy(A)
                 rebuilt = True
-            x, it, res = self._cg(A, b, x0, self._ml.aspreconditioner(cycle="V"))
-            if not rebuilt and res > self.tolerance * 10:
+            x, it, res = self._amg_cg(A, b, x0)
+            if not rebuilt and not res <= self.tolerance * 10:
                 # the kept hierarchy failed outright: rebuild and go on from where CG stopped
                 self._hierarchy(A)
                 rebuilt = True
-                x, it2, res = self._cg(A, b, x, self._ml.aspreconditioner(cycle="V"))
+                x, it2, res = self._amg_cg(A, b, x if np.isfinite(x).all() else x0)
                 it += it2
             if rebuilt:
                 self._fresh_iterations = it
@@ -349,7 +398,7 @@ class PressureSolver:
         if self.method == "amg":
             if self._ml is None or self._ml.levels[0].A.shape != A.shape:
                 self._hierarchy(A)
-            x, it, res = self._cg(A, b, x0, self._ml.aspreconditioner(cycle="V"))
+            x, it, res = self._amg_cg(A, b, x0)
         else:
             x, it, res = self._without_hierarchy(A, b, x0)
         if not self._converged(res):
@@ -376,7 +425,7 @@ class PressureSolver:
     def _fallback(self, A, b):
         if self.method == "amg":
             self._hierarchy(A)
-            x, it, res = self._cg(A, b, np.zeros_like(b), self._ml.aspreconditioner(cycle="V"))
+            x, it, res = self._amg_cg(A, b, np.zeros_like(b))
             self._fresh_iterations = it
             if np.isfinite(res) and res <= self.tolerance:
                 return x, res

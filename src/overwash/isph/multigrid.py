@@ -1,0 +1,215 @@
+"""Preconditioned CG with a multigrid V-cycle run in Numba on a pyamg hierarchy.
+
+pyamg builds the hierarchy (aggregation, prolongation smoothing, Galerkin coarse operators):
+that is what it does well. Running its cycle through `aspreconditioner` costs more than the
+cycle itself on this problem: each application computes two extra fine-level residual norms,
+the smoothers are serial, and the symmetric Gauss-Seidel sweeps (forward + backward, before and
+after) read the fine matrix four times. Here the cycle is
+
+    pre:  one forward Gauss-Seidel sweep      post: one backward sweep (the pre-sweep's adjoint,
+    so the V-cycle is a symmetric preconditioner and CG stays valid)
+
+with the sweeps run block-parallel ("hybrid" Gauss-Seidel: Gauss-Seidel inside each of a fixed
+number of row blocks, Jacobi between blocks through the values of the previous sweep). The
+block count does not depend on the thread count, no thread reads another's fresh values and
+the dot products sum fixed blocks in order, so a solve gives the same bits with any number of
+threads. The cycle runs in float32
+(the matrix traffic halves; a preconditioner needs no more digits than CG's tolerance of
+~1e-6 sees), CG itself in float64. Measured on the 2.6e5-unknown basin systems in
+docs/performance.md.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+from numba import njit, prange
+
+N_BLOCKS = 64  # row blocks of the hybrid sweeps: fixed, so results do not depend on threads
+
+
+@njit(parallel=True, cache=True)
+def _spmv(indptr, cols, vals, x, y):
+    for i in prange(len(indptr) - 1):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += vals[k] * x[cols[k]]
+        y[i] = s
+
+
+@njit(parallel=True, cache=True)
+def _residual(indptr, cols, vals, x, b, r):
+    for i in prange(len(indptr) - 1):
+        s = b[i]
+        for k in range(indptr[i], indptr[i + 1]):
+            s -= vals[k] * x[cols[k]]
+        r[i] = s
+
+
+@njit(parallel=True, cache=True)
+def _prolong_add(indptr, cols, vals, xc, x):
+    for i in prange(len(indptr) - 1):
+        s = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            s += vals[k] * xc[cols[k]]
+        x[i] += s
+
+
+@njit(parallel=True, cache=True)
+def _hybrid_gs(indptr, cols, vals, inv_diag, b, x, x_old, n_blocks, forward):
+    """One Gauss-Seidel sweep inside each row block; x_old holds x before the sweep."""
+    n = len(b)
+    x_old[:] = x
+    size = (n + n_blocks - 1) // n_blocks
+    for blk in prange(n_blocks):
+        lo = blk * size
+        hi = min(n, lo + size)
+        for t in range(hi - lo):
+            i = lo + t if forward else hi - 1 - t
+            s = b[i]
+            for k in range(indptr[i], indptr[i + 1]):
+                j = cols[k]
+                if j != i:
+                    s -= vals[k] * (x[j] if lo <= j < hi else x_old[j])
+            x[i] = s * inv_diag[i]
+
+
+@njit(parallel=True, cache=True)
+def _dot(a, b):
+    # fixed blocks summed in order: the same sum with any thread count (a prange reduction
+    # would depend on how the iterations were split)
+    n = len(a)
+    size = (n + N_BLOCKS - 1) // N_BLOCKS
+    part = np.zeros(N_BLOCKS)
+    for blk in prange(N_BLOCKS):
+        s = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            s += a[i] * b[i]
+        part[blk] = s
+    return part.sum()
+
+
+@njit(parallel=True, cache=True)
+def _cg_update(x, r, p, q, alpha):
+    """x += alpha p, r -= alpha q; returns |r|^2 (summed as in _dot)."""
+    n = len(x)
+    size = (n + N_BLOCKS - 1) // N_BLOCKS
+    part = np.zeros(N_BLOCKS)
+    for blk in prange(N_BLOCKS):
+        s = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            x[i] += alpha * p[i]
+            r[i] -= alpha * q[i]
+            s += r[i] * r[i]
+        part[blk] = s
+    return part.sum()
+
+
+@njit(parallel=True, cache=True)
+def _cg_direction(p, z, beta):
+    for i in prange(len(p)):
+        p[i] = z[i] + beta * p[i]
+
+
+class _Level:
+    def __init__(self, A, P, R, dtype):
+        A = A.tocsr()
+        self.indptr, self.cols = A.indptr, A.indices
+        self.vals = A.data.astype(dtype)
+        d = A.diagonal()
+        self.inv_diag = np.where(d != 0.0, 1.0 / np.where(d != 0.0, d, 1.0), 0.0).astype(dtype)
+        self.P = None if P is None else _csr_arrays(P, dtype)
+        self.R = None if R is None else _csr_arrays(R, dtype)
+        n = A.shape[0]
+        self.x = np.zeros(n, dtype)
+        self.b = np.zeros(n, dtype)
+        self.r = np.zeros(n, dtype)
+        self.tmp = np.zeros(n, dtype)
+
+
+def _csr_arrays(M, dtype):
+    M = M.tocsr()
+    M.sort_indices()
+    return M.indptr, M.indices, M.data.astype(dtype)
+
+
+class VCycle:
+    """The V-cycle of a pyamg hierarchy as a preconditioner: z = M r."""
+
+    def __init__(self, ml, dtype=np.float32):
+        self.dtype = dtype
+        lv = ml.levels
+        self.levels = [_Level(l.A, l.P, l.R, dtype) for l in lv[:-1]]
+        Ac = lv[-1].A.toarray().astype(np.float64)
+        try:
+            self._coarse = ("chol", sla.cho_factor(Ac))
+        except np.linalg.LinAlgError:
+            self._coarse = ("pinv", np.linalg.pinv(Ac))
+
+    def _coarse_solve(self, b):
+        kind, f = self._coarse
+        b64 = b.astype(np.float64)
+        return sla.cho_solve(f, b64) if kind == "chol" else f @ b64
+
+    def apply(self, r, out):
+        """out = M r (float64 in and out)."""
+        if not self.levels:  # a system small enough to be its own coarsest level
+            out[:] = self._coarse_solve(r)
+            return
+        L0 = self.levels[0]
+        L0.b[:] = r
+        self._cycle(0)
+        out[:] = L0.x
+
+    def _cycle(self, k):
+        L = self.levels[k]
+        L.x[:] = 0.0
+        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, N_BLOCKS, True)
+        _residual(L.indptr, L.cols, L.vals, L.x, L.b, L.r)
+        ri, rc, rv = L.R
+        if k + 1 < len(self.levels):
+            C = self.levels[k + 1]
+            _spmv(ri, rc, rv, L.r, C.b)
+            self._cycle(k + 1)
+            xc = C.x
+        else:
+            bc = np.empty(len(ri) - 1, self.dtype)
+            _spmv(ri, rc, rv, L.r, bc)
+            xc = self._coarse_solve(bc).astype(self.dtype)
+        pi, pc, pv = L.P
+        _prolong_add(pi, pc, pv, xc, L.x)
+        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, N_BLOCKS, False)
+
+
+def pcg(A, b, x0, precondition, tolerance, max_iterations):
+    """CG on A x = b from x0, stopping at |r| <= tolerance |b| (the updated residual, as
+    scipy's cg). precondition(r, out) writes M r into out. Returns x, iterations."""
+    indptr, cols, vals = A.indptr, A.indices, A.data
+    x = np.array(x0, dtype=np.float64)
+    r = np.empty_like(x)
+    _residual(indptr, cols, vals, x, b, r)
+    bnorm = np.sqrt(_dot(b, b))
+    target = (tolerance * bnorm) ** 2
+    rr = _dot(r, r)
+    if rr <= target:
+        return x, 0
+    z = np.empty_like(x)
+    q = np.empty_like(x)
+    precondition(r, z)
+    p = z.copy()
+    rz = _dot(r, z)
+    it = 0
+    while it < max_iterations:
+        _spmv(indptr, cols, vals, p, q)
+        pq = _dot(p, q)
+        if not np.isfinite(pq) or pq <= 0.0:
+            x[:] = np.nan  # breakdown: the caller's fallback takes over
+            return x, it
+        rr = _cg_update(x, r, p, q, rz / pq)
+        it += 1
+        if rr <= target:
+            break
+        precondition(r, z)
+        rz_new = _dot(r, z)
+        _cg_direction(p, z, rz_new / rz)
+        rz = rz_new
+    return x, it
