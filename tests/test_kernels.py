@@ -156,3 +156,15 @@ def test_sinc5_table_matches_the_closed_form(h):
     assert np.abs(got[:, 0] / c - f).max() < 1e-10  # of W(0) = c
     assert np.abs(got[:, 1] * h / c - fp).max() < 1e-8  # of max |f'| = 1.27
     assert (got[:, 1] <= 0.0).all() and (got[:, 0] >= 0.0).all()
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_w_dwr_from_r_squared_matches_w_dwdr(kernel):
+    from overwash.kernels import kernel_w_dwdr, kernel_w_dwr
+
+    h, kid = 0.3, KERNEL_IDS[kernel]
+    for r in np.linspace(0.0, 2.1 * h, 301):
+        w, dwdr = kernel_w_dwdr(float(r), h, kid)
+        w2, dwr = kernel_w_dwr(float(r * r), h, kid)
+        assert w2 == pytest.approx(w, rel=1e-12, abs=1e-14)
+        assert dwr * r == pytest.approx(dwdr, rel=1e-9, abs=1e-12)

@@ -9,7 +9,11 @@ measures, from the gauge records,
        free surface at t = 3.5 T as the paper did (mean spacing of zero up-crossings).
 It prints a table beside linear theory (Eqs. 4-5), the stream-function wavelength for the
 measured height (raschii), and the paper's figures, draws the free surface at t = 3.5 T
-coloured by u, v and P/P_hyd (Figs. 2-3), and ends with `small_amplitude_max_rel_error=<x>`.
+coloured by u, v and P/P_hyd (Figs. 2-3), and ends with `small_amplitude_max_rel_error=<x>`:
+the largest relative error in lambda and A of the two S = 0.01 m cases against linear theory
+for the case's fluid (the transfer function of Eq. 5 with the laminar viscous decay of the
+case's nu between paddle and gauges); the line before gives the same against the inviscid
+transfer function.
 
     python validation/waves.py --dx 0.01              # the full check
     overwash validate --quick                         # a coarse smoke version (CI)
@@ -136,9 +140,13 @@ def main(argv=None):
           "gauge (theory.progressive_wave_damping), averaged over the gauges")
     small = [r for r in rows if r["stroke"] < 0.05]
     if small:
-        worst_v = max(max(abs(r["err_lam"]), abs(r["err_A_viscous"])) for r in small)
-        print(f"small_amplitude_max_rel_error_viscous_theory={worst_v:.4f}")
-        worst = max(max(abs(r["err_lam"]), abs(r["err_A"])) for r in small)
+        # The headline compares with linear theory for the fluid the case specifies: at the
+        # paper's nu = 1e-3 m^2/s a linear wave loses 2-3 % of its height between the paddle and
+        # the gauges (Lamb's laminar damping), which is physics, not solver error. The
+        # comparison with the inviscid transfer function is printed too (docs/validation.md).
+        worst_i = max(max(abs(r["err_lam"]), abs(r["err_A"])) for r in small)
+        print(f"small_amplitude_max_rel_error_inviscid_theory={worst_i:.4f}")
+        worst = max(max(abs(r["err_lam"]), abs(r["err_A_viscous"])) for r in small)
         print(f"small_amplitude_max_rel_error={worst:.4f}")
     return 0
 

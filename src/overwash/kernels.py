@@ -62,7 +62,12 @@ _TABLE_SCALE = TABLE_INTERVALS / SUPPORT**2
 @njit(cache=True, inline="always")
 def _sinc5_lookup(q: float):
     """f(q) and df/ds (s = q^2) from the cubic Hermite interpolant of the table."""
-    x = q * q * _TABLE_SCALE
+    return _sinc5_lookup_s(q * q * _TABLE_SCALE)
+
+
+@njit(cache=True, inline="always")
+def _sinc5_lookup_s(x: float):
+    """f and df/ds at s = x / _TABLE_SCALE (x in table intervals)."""
     k = min(int(x), TABLE_INTERVALS - 1)
     t = x - k
     f0, d0 = SINC5_TABLE[k, 0], SINC5_TABLE[k, 1]
@@ -100,6 +105,25 @@ def kernel_w_dwdr(r: float, h: float, kernel_id: int):
     c = WENDLAND_C2_ALPHA_2D / (h * h)
     t3 = t * t * t
     return c * t3 * t * (2.0 * q + 1.0), c * (-5.0 * q * t3) / h
+
+
+@njit(cache=True, inline="always")
+def kernel_w_dwr(r2: float, h: float, kernel_id: int):
+    """W and (dW/dr) / r from r^2: what the pair sums need (grad_i W_ij = dwr * (r_i - r_j)),
+    without a square root or a division for sinc5 (the table is in q^2)."""
+    s = r2 / (h * h)
+    if s >= SUPPORT * SUPPORT:
+        return 0.0, 0.0
+    if kernel_id == SINC5:
+        x = s * _TABLE_SCALE
+        f, fs = _sinc5_lookup_s(x)
+        c = SINC5_ALPHA_2D / (h * h)
+        return c * f, c * 2.0 * fs / (h * h)
+    r = math.sqrt(r2)
+    if r <= 0.0:
+        return kernel_w_dwdr(0.0, h, kernel_id)[0], 0.0
+    w, dwdr = kernel_w_dwdr(r, h, kernel_id)
+    return w, dwdr / r
 
 
 @njit(cache=True, inline="always")

@@ -7,11 +7,10 @@ Boundary particles count as neighbours, so water against a wall is not taken for
 """
 from __future__ import annotations
 
-import math
 
 from numba import njit, prange
 
-from ..kernels import kernel_w_dwdr
+from ..kernels import kernel_w_dwr
 from .pairs import divergence_pair
 
 DIVERGENCE = 0
@@ -39,22 +38,22 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
             j = indices[k]
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
-            r = math.sqrt(rx * rx + ry * ry)
-            w, dwdr = kernel_w_dwdr(r, h, kernel_id)
+            r2 = rx * rx + ry * ry
+            w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
             wsum += w
-            if r <= 0.0:
+            if r2 <= 0.0:
                 dwr[k] = 0.0
                 continue
-            dwr[k] = dwdr / r  # cached for the PPE and the corrector at r*
-            dwx = dwdr * rx / r
-            dwy = dwdr * ry / r
+            dwr[k] = dw  # cached for the PPE and the corrector at r*
+            dwx = dw * rx
+            dwy = dw * ry
             d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dwx, dwy)
-            dr -= vol * r * dwdr
+            dr -= vol * r2 * dw
             nx += vol * dwx
             ny += vol * dwy
-            lap_all += dwdr / r
+            lap_all += dw
             if j < n_fluid:
-                lap_fluid += dwdr / r
+                lap_fluid += dw
             # M = sum_j V_j r_ji (x) grad W_ij; its inverse makes the gradient exact for linear fields
             mxx -= vol * rx * dwx
             mxy -= vol * rx * dwy

@@ -10,7 +10,7 @@ import math
 
 from numba import njit, prange
 
-from ..kernels import kernel_dwdr
+from ..kernels import kernel_w_dwr
 from .pairs import divergence_pair, surface_viscosity, viscous_pair
 
 
@@ -27,11 +27,11 @@ def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_
             j = indices[k]
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
-            r = math.sqrt(rx * rx + ry * ry)
-            if r <= 0.0:
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
                 dwr[k] = 0.0
                 continue
-            dw = kernel_dwdr(r, h, kernel_id) / r
+            dw = kernel_w_dwr(r2, h, kernel_id)[1]
             dwr[k] = dw
             d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
         div_u[i] = d

@@ -13,7 +13,7 @@ import math
 
 from numba import njit, prange
 
-from ..kernels import kernel_dwdr, kernel_w
+from ..kernels import kernel_w, kernel_w_dwr
 
 R_ANTICLUMP = 0.2
 N_ANTICLUMP = 4
@@ -56,16 +56,16 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
             j = indices[k]
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
-            r = math.sqrt(rx * rx + ry * ry)
-            if r <= 0.0:
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
                 continue
-            f = 1.0 + R_ANTICLUMP * (kernel_w(r, h, kernel_id) / w_dx) ** N_ANTICLUMP
-            dwdr = kernel_dwdr(r, h, kernel_id)
-            gx += vol * f * dwdr * rx / r
-            gy += vol * f * dwdr * ry / r
+            w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
+            f = 1.0 + R_ANTICLUMP * (w / w_dx) ** N_ANTICLUMP
+            gx += vol * f * dw * rx
+            gy += vol * f * dw * ry
             if taylor:
-                dwx = vol * dwdr * rx / r
-                dwy = vol * dwdr * ry / r
+                dwx = vol * dw * rx
+                dwy = vol * dw * ry
                 dux = vel[j, 0] - vel[i, 0]
                 duy = vel[j, 1] - vel[i, 1]
                 uxx += dux * dwx
