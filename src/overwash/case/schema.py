@@ -227,7 +227,11 @@ class Solver(_Strict):
         description="'amg': assembled sparse PPE, CG preconditioned by pyamg; 'jacobi_cg': CG with "
         "a Jacobi preconditioner; 'jacobi': the paper's point iteration (Eq. 20)",
     )
-    tolerance: Real = Field(1.0e-6, gt=0, lt=1, description="relative residual tolerance of the pressure solve")
+    tolerance: Real = Field(
+        1.0e-4, gt=0, lt=1,
+        description="relative residual tolerance of the pressure solve, |b - A p| <= tolerance |b| "
+        "(1e-4: the validation cases change by <= 0.5 % against 1e-6 at half the cost; "
+        "docs/numerics.md)")
     max_iterations: Int = Field(2000, ge=1, description="iteration cap of the pressure solve")
     amg_rebuild_factor: Real = Field(
         1.5, ge=1.0, description="rebuild the AMG hierarchy once iterations exceed this times the fresh count"
