@@ -345,6 +345,7 @@ class PressureSolver:
         bnorm = np.linalg.norm(b)
         if bnorm == 0.0:
             return np.zeros_like(b), 0, 0.0
+        self._vcycle.set_fine_operator(A)
         x, it = pcg(A, b, x0, self._vcycle.apply, self.tolerance, self.max_iterations)
         res = np.linalg.norm(b - A @ x) / bnorm
         return x, it, res
