@@ -229,7 +229,16 @@ def test_solvers_agree_with_direct_solve(method, tol, max_iterations, agree):
     assert info2.iterations <= max(10, info.iterations // 5)
 
 
-@pytest.mark.parametrize("method", ["amg", "jacobi_cg", "jacobi"])
+def test_amg_solver_that_stalls_falls_back_to_a_converged_solve():
+    b = box()
+    _, A, rhs = b.made_up_flow()
+    solver = PressureSolver("amg", tolerance=1e-10, max_iterations=1)
+    x, info = solver.solve(A, rhs, np.zeros_like(rhs))
+    assert info.residual <= 1e-10
+    assert np.allclose(x, spla.spsolve(A.tocsc(), rhs), rtol=1e-8, atol=1e-8 * np.abs(x).max())
+
+
+@pytest.mark.parametrize("method", ["jacobi_cg", "jacobi"])
 def test_solver_raises_when_not_converged(method):
     b = box()
     _, A, rhs = b.made_up_flow()

@@ -24,7 +24,17 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit, prange
 
-N_BLOCKS = 64  # row blocks of the hybrid sweeps: fixed, so results do not depend on threads
+N_BLOCKS = 64  # row blocks of the dot products and the largest number of smoother blocks
+MIN_BLOCK_ROWS = 4096  # smoother blocks are at least this long: see sweep_blocks
+
+
+def sweep_blocks(n: int) -> int:
+    """Row blocks of a hybrid sweep over n rows: a function of n only (not of the threads).
+
+    Between blocks the sweep is Jacobi, which need not converge on an SPD matrix that is not
+    diagonally dominant; short blocks make it nearly all Jacobi (64 blocks of 40 rows made CG
+    diverge on a coarse basin at dx = 0.05 m). Blocks of >= 4096 rows keep it Gauss-Seidel."""
+    return max(1, min(N_BLOCKS, n // MIN_BLOCK_ROWS))
 
 
 @njit(parallel=True, cache=True)
@@ -124,6 +134,7 @@ def _smoother_arrays(indptr, cols, vals, vals_out, inv_diag):
 class _Level:
     def __init__(self, A, P, R, dtype):
         self.dtype = dtype
+        self.blocks = sweep_blocks(A.shape[0])
         self.set_operator(A.tocsr())
         self.P = None if P is None else _csr_arrays(P, dtype)
         self.R = None if R is None else _csr_arrays(R, dtype)
@@ -182,14 +193,20 @@ class VCycle:
             out[:] = self._coarse_solve(r)
             return
         L0 = self.levels[0]
-        L0.b[:] = r
+        # the cycle is linear: run it on r / max|r| so that float32 holds any residual
+        scale = float(np.abs(r).max())
+        if not np.isfinite(scale) or scale == 0.0:
+            out[:] = r * 0.0 if scale == 0.0 else np.nan
+            return
+        L0.b[:] = r / scale
         self._cycle(0)
         out[:] = L0.x
+        out *= scale
 
     def _cycle(self, k):
         L = self.levels[k]
         L.x[:] = 0.0
-        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, N_BLOCKS, True)
+        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, True)
         _residual(L.indptr, L.cols, L.vals, L.x, L.b, L.r)
         ri, rc, rv = L.R
         if k + 1 < len(self.levels):
@@ -203,7 +220,7 @@ class VCycle:
             xc = self._coarse_solve(bc).astype(self.dtype)
         pi, pc, pv = L.P
         _prolong_add(pi, pc, pv, xc, L.x)
-        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, N_BLOCKS, False)
+        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, False)
 
 
 def pcg(A, b, x0, precondition, tolerance, max_iterations):

@@ -386,9 +386,11 @@ class PressureSolver:
             self._last_iterations = it
         else:
             x, it, res = self._without_hierarchy(A, b, x0)
-        if not np.isfinite(res) and np.isfinite(A.data).all() and np.isfinite(b).all():
-            # CG broke down (a stale preconditioner, a nearly singular block): last resort
-            # before giving up, a fresh hierarchy from zero, then a direct solve
+        failed = not self._converged(res) if self.method == "amg" else not np.isfinite(res)
+        if failed and np.isfinite(A.data).all() and np.isfinite(b).all():
+            # CG broke down or stalled (a stale preconditioner, a nearly singular block): last
+            # resorts before giving up, a fresh hierarchy from zero with the Numba cycle, then
+            # pyamg's own serial cycle, then a direct solve
             x, res = self._fallback(A, b)
             it = self.max_iterations
         return self._checked(x, it, res, rebuilt)
@@ -428,6 +430,11 @@ class PressureSolver:
             self._hierarchy(A)
             x, it, res = self._amg_cg(A, b, np.zeros_like(b))
             self._fresh_iterations = it
+            if np.isfinite(res) and res <= self.tolerance:
+                return x, res
+            # a true (serial, symmetric) Gauss-Seidel smoother, should the block-parallel one
+            # fail on an unusual matrix (multigrid.sweep_blocks)
+            x, it, res = self._cg(A, b, np.zeros_like(b), self._ml.aspreconditioner(cycle="V"))
             if np.isfinite(res) and res <= self.tolerance:
                 return x, res
         try:
