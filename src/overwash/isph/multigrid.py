@@ -15,8 +15,9 @@ block count does not depend on the thread count, no thread reads another's fresh
 the dot products sum fixed blocks in order, so a solve gives the same bits with any number of
 threads. The cycle runs in float32
 (the matrix traffic halves; a preconditioner needs no more digits than CG's tolerance of
-~1e-6 sees), CG itself in float64. Measured on the 2.6e5-unknown basin systems in
-docs/performance.md.
+~1e-6 sees), CG itself in float64. A kept hierarchy smooths its finest level with the
+matrix being solved (set_fine_operator): the coarse levels may lag the particles by many steps,
+the smoother may not. Measured on the basin's systems in docs/performance.md.
 """
 from __future__ import annotations
 
