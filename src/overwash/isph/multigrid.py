@@ -39,12 +39,13 @@ def sweep_blocks(n: int) -> int:
 
 
 @njit(parallel=True, cache=True)
-def _spmv(indptr, cols, vals, x, y):
+def _spmv(indptr, cols, vals, x, y, accumulate=False):
+    """y = M x, or y += M x with accumulate (the prolongation's correction)."""
     for i in prange(len(indptr) - 1):
         s = 0.0
         for k in range(indptr[i], indptr[i + 1]):
             s += vals[k] * x[cols[k]]
-        y[i] = s
+        y[i] = y[i] + s if accumulate else s
 
 
 @njit(parallel=True, cache=True)
@@ -54,15 +55,6 @@ def _residual(indptr, cols, vals, x, b, r):
         for k in range(indptr[i], indptr[i + 1]):
             s -= vals[k] * x[cols[k]]
         r[i] = s
-
-
-@njit(parallel=True, cache=True)
-def _prolong_add(indptr, cols, vals, xc, x):
-    for i in prange(len(indptr) - 1):
-        s = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            s += vals[k] * xc[cols[k]]
-        x[i] += s
 
 
 @njit(parallel=True, cache=True)
@@ -220,7 +212,7 @@ class VCycle:
             _spmv(ri, rc, rv, L.r, bc)
             xc = self._coarse_solve(bc).astype(self.dtype)
         pi, pc, pv = L.P
-        _prolong_add(pi, pc, pv, xc, L.x)
+        _spmv(pi, pc, pv, xc, L.x, True)
         _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, False)
 
 
