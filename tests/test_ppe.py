@@ -169,7 +169,8 @@ def test_matrix_structure():
     surf = out["surface"][:nf] == 1
     assert np.ptp(out["rho_star"][:nf]) > 0  # rho* varies: symmetry is not trivial
     A = A.tocsr()
-    assert A.has_canonical_format
+    # rows stay in neighbour-list order (unsorted), but no column may appear twice in a row
+    assert A.sorted_indices().has_canonical_format
     scale = abs(A).max()
     assert abs(A - A.T).max() <= 1e-12 * scale
     diag = A.diagonal()

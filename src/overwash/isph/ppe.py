@@ -120,17 +120,9 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 # lets drift (water at rest slowly expanded and rose without it); only where the
                 # support is full, since near the surface the kernel sum is short by geometry
                 rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
-        # sort the row by column so that the CSR matrix is canonical (pyamg expects it)
-        for a in range(start + 1, k):
-            cj = cols[a]
-            cv = vals[a]
-            b = a - 1
-            while b >= start and cols[b] > cj:
-                cols[b + 1] = cols[b]
-                vals[b + 1] = vals[b]
-                b -= 1
-            cols[b + 1] = cj
-            vals[b + 1] = cv
+        # the row is left in neighbour-list order: sorting it cost more than the rest of the
+        # assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles); only the
+        # multigrid setup needs sorted rows and sorts its own copy (PressureSolver._hierarchy)
 
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
@@ -248,7 +240,7 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
                density_relaxation, band_start, band_width, dirichlet, indptr, cols, vals, rhs)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
                       shape=(n_fluid, n_fluid))
-    A.has_sorted_indices = True
+    A.has_sorted_indices = False
     return A, rhs
 
 
@@ -312,7 +304,6 @@ class PressureSolver:
         if "A_data" in st:
             A = sp.csr_matrix((st["A_data"], st["A_indices"], st["A_indptr"]),
                               shape=tuple(int(v) for v in st["A_shape"]))
-            A.has_sorted_indices = True
             self._hierarchy(A)
         else:
             self._ml = self._ml_source = None
@@ -332,8 +323,10 @@ class PressureSolver:
         try:
             # energy-minimising prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's
             # systems at dx = 0.01 m (62,500 unknowns), with a cheaper setup (docs/performance.md)
-            self._ml = pyamg.smoothed_aggregation_solver(A, symmetry="symmetric", max_coarse=500,
-                                                         smooth="energy")
+            # pyamg wants canonical CSR; the assembled rows are in neighbour-list order
+            A_sorted = A.sorted_indices() if not A.has_sorted_indices else A
+            self._ml = pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric",
+                                                         max_coarse=500, smooth="energy")
             self._vcycle = VCycle(self._ml)
             self._ml_source = A
         finally:
