@@ -291,6 +291,30 @@ def test_ppe_laplacian_identity(kernel):
 VISC_TOL = {("sinc5", 1.2): 7.5e-3, ("wendland_c2", 1.2): 3.7e-2, ("wendland_c2", 1.5): 3e-3}
 
 
+def test_surface_viscosity_eq39_on_surface_particles_only():
+    """Eq. 39: nu_i = nu + dx^2 |u_i| |div u_i| / u_max on free-surface particles, nu elsewhere;
+    div u of u = (a x + c, 0) is a M_xx (exact, M computed independently in Patch)."""
+    p = patch("sinc5", 1.2)
+    nu, a, c, u_max = 1e-3, 0.7, 0.3, 2.0
+    x = p.pos[:, 0]
+    vel = np.column_stack([a * x + c, np.zeros(p.n)])
+    surface = np.zeros(p.n, np.int8)
+    surface[::7] = 1
+    nu_eff = np.zeros(p.n)
+    div_u = np.full(p.n, np.nan)
+    effective_viscosity(p.pos, vel, surface, p.n, p.nb.offsets, p.nb.indices, p.h, p.kid, p.vol,
+                        nu, DX, u_max, True, nu_eff, div_u)
+    s = surface == 1
+    expected = nu + DX * DX * np.abs(vel[:, 0]) * np.abs(a * p.M[:, 0, 0]) / u_max
+    assert np.allclose(nu_eff[s], expected[s], rtol=1e-12, atol=0)
+    assert np.allclose(div_u[s], a * p.M[s, 0, 0], rtol=1e-12, atol=1e-12)
+    assert np.all(nu_eff[~s] == nu) and np.all(nu_eff[s] > nu)
+    # switched off: nu everywhere
+    effective_viscosity(p.pos, vel, surface, p.n, p.nb.offsets, p.nb.indices, p.h, p.kid, p.vol,
+                        nu, DX, u_max, False, nu_eff, div_u)
+    assert np.all(nu_eff == nu)
+
+
 @pytest.mark.parametrize("kernel, h_factor", sorted(VISC_TOL))
 def test_viscous_term(kernel, h_factor):
     p = patch(kernel, h_factor)
@@ -299,14 +323,12 @@ def test_viscous_term(kernel, h_factor):
     vel = np.column_stack([x ** 2, np.zeros(p.n)])
     vel_star = np.zeros_like(vel)
     pos_star = np.zeros_like(vel)
-    # effective_viscosity fills dwr (dW/dr / r per pair at p.pos) for predict; without the
-    # surface viscosity it sets nu_eff = nu
-    dwr = np.empty(p.nb.n_pairs)
+    # without the surface viscosity effective_viscosity sets nu_eff = nu
     nu_eff = np.zeros(p.n)
     effective_viscosity(p.pos, vel, np.zeros(p.n, np.int8), p.n, p.nb.offsets, p.nb.indices, p.h,
-                        p.kid, p.vol, nu, DX, 0.0, False, nu_eff, np.zeros(p.n), dwr)
+                        p.kid, p.vol, nu, DX, 0.0, False, nu_eff, np.zeros(p.n))
     assert np.all(nu_eff == nu)
-    predict(p.pos, vel, p.n, p.nb.offsets, p.nb.indices, dwr, p.h, p.kid, p.vol, nu,
+    predict(p.pos, vel, p.n, p.nb.offsets, p.nb.indices, p.h, p.kid, p.vol, nu,
             nu_eff, 0.0, 0.0, dt, 0.5, vel_star, pos_star)
     acc = (vel_star - vel) / dt
     assert np.allclose(pos_star, p.pos + 0.5 * dt * vel_star, rtol=0, atol=1e-15)
@@ -323,6 +345,6 @@ def test_viscous_term(kernel, h_factor):
     assert err < VISC_TOL[(kernel, h_factor)], err
     # uniform flow feels no viscous force; the viscous term only diffuses
     vel_u = np.tile([0.3, -0.2], (p.n, 1))
-    predict(p.pos, vel_u, p.n, p.nb.offsets, p.nb.indices, dwr, p.h, p.kid, p.vol, nu,
+    predict(p.pos, vel_u, p.n, p.nb.offsets, p.nb.indices, p.h, p.kid, p.vol, nu,
             nu_eff, 0.0, 0.0, dt, 0.5, vel_star, pos_star)
     assert np.max(np.abs(vel_star - vel_u)) < 1e-15

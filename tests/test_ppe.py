@@ -110,13 +110,12 @@ class Box:
         vel_star = vel.copy()
         pos_star = p.pos.copy()
         nu = self.case.fluid.viscosity
-        # as in advance: effective_viscosity fills dwr at r^n for predict (nu_eff = nu here)
-        dwr = np.empty(self.nb.n_pairs)
+        # as in advance (nu_eff = nu here)
         nu_eff = np.full(n, nu)
         effective_viscosity(p.pos, vel, np.zeros(n, np.int8), nf, self.nb.offsets,
                             self.nb.indices, self.h, self.kid, p.volume, nu, p.dx, 0.0, False,
-                            nu_eff, np.zeros(n), dwr)
-        predict(p.pos, vel, nf, self.nb.offsets, self.nb.indices, dwr, self.h, self.kid, p.volume,
+                            nu_eff, np.zeros(n))
+        predict(p.pos, vel, nf, self.nb.offsets, self.nb.indices, self.h, self.kid, p.volume,
                 nu, nu_eff, self.g[0], self.g[1], dt, 1.0, vel_star, pos_star)
         vel_star[nf:] += dt * (self.g - p.wall_acc[nf:])
         out = self.surface(pos_star, vel_star, dt)
@@ -346,7 +345,9 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
                    h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
-                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs)
+                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs,
+                   np.full(indptr[-1], np.nan, np.float32), np.full(n, np.nan, np.float32),
+                   np.zeros(n, np.bool_))
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))
 
 
@@ -402,3 +403,21 @@ def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components():
     expected = np.nonzero(~has_anchor[labels])[0]
     got = unanchored_rows(A)
     assert len(expected) > 0 and np.array_equal(got, expected)
+
+
+def test_assembly_by_products_equal_the_passes_they_replace():
+    """_fill_rows writes the smoother's float32 copy and the anchored flags on the way; they must
+    be what multigrid._smoother_arrays and ppe._anchored_rows compute from the finished matrix."""
+    from overwash.isph.multigrid import _smoother_arrays
+
+    b = box()
+    _, A, _ = b.made_up_flow()
+    vals32, inv_diag32 = A.smoother_f32
+    ref_vals = np.empty(A.nnz, np.float32)
+    ref_inv = np.empty(A.shape[0], np.float32)
+    _smoother_arrays(A.indptr, A.indices, A.data, ref_vals, ref_inv)
+    assert np.array_equal(vals32, ref_vals) and np.array_equal(inv_diag32, ref_inv)
+    ref_anchored = np.empty(A.shape[0], np.bool_)
+    ppe._anchored_rows(A.indptr, A.indices, A.data, ref_anchored)
+    assert np.array_equal(A.anchored, ref_anchored)
+    assert 0 < ref_anchored.sum() < A.shape[0]  # both kinds of row occur

@@ -111,14 +111,15 @@ def kernel_w_dwdr(r: float, h: float, kernel_id: int):
 def kernel_w_dwr(r2: float, h: float, kernel_id: int):
     """W and (dW/dr) / r from r^2: what the pair sums need (grad_i W_ij = dwr * (r_i - r_j)),
     without a square root or a division for sinc5 (the table is in q^2)."""
-    s = r2 / (h * h)
+    inv_h2 = 1.0 / (h * h)  # loop-invariant once inlined: a multiply per pair, not a divide
+    s = r2 * inv_h2
     if s >= SUPPORT * SUPPORT:
         return 0.0, 0.0
     if kernel_id == SINC5:
         x = s * _TABLE_SCALE
         f, fs = _sinc5_lookup_s(x)
-        c = SINC5_ALPHA_2D / (h * h)
-        return c * f, c * 2.0 * fs / (h * h)
+        c = SINC5_ALPHA_2D * inv_h2
+        return c * f, c * 2.0 * fs * inv_h2
     r = math.sqrt(r2)
     if r <= 0.0:
         return kernel_w_dwdr(0.0, h, kernel_id)[0], 0.0

@@ -141,6 +141,10 @@ class _Level:
     def set_operator(self, A):
         """The matrix this level's smoother sweeps (same size as the one it was built for)."""
         self.indptr, self.cols = A.indptr, A.indices
+        ready = getattr(A, "smoother_f32", None)  # the PPE assembly writes these on the way
+        if ready is not None and ready[0].dtype == self.dtype and len(ready[0]) == A.nnz:
+            self.vals, self.inv_diag = ready
+            return
         self.vals = np.empty(A.nnz, self.dtype)
         self.inv_diag = np.empty(A.shape[0], self.dtype)
         _smoother_arrays(A.indptr, A.indices, A.data, self.vals, self.inv_diag)

@@ -56,7 +56,7 @@ def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
 @njit(parallel=True, cache=True)
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
                gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
-               band_width, dirichlet, indptr, cols, vals, rhs):
+               band_width, dirichlet, indptr, cols, vals, rhs, vals32, inv_diag32, anchored):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
         start = indptr[i]
@@ -64,6 +64,9 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
             cols[start] = i
             vals[start] = 1.0
             rhs[i] = dirichlet[i]
+            vals32[start] = 1.0
+            inv_diag32[i] = 1.0
+            anchored[i] = True
             continue
         diag = 0.0
         known = 0.0
@@ -120,6 +123,17 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 # lets drift (water at rest slowly expanded and rose without it); only where the
                 # support is full, since near the surface the kernel sum is short by geometry
                 rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
+        # By-products of the row while it is in cache: the multigrid smoother's float32 copy
+        # (multigrid.VCycle.set_fine_operator) and whether the row is anchored, i.e. coupled
+        # to a Dirichlet row (diagonal above the off-diagonal sum; see unanchored_rows).
+        off = 0.0
+        for a in range(start + 1, k):
+            off += abs(vals[a])
+            vals32[a] = vals[a]
+        vals32[start] = vals[start]
+        inv_diag32[i] = 1.0 / vals[start]
+        # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
+        anchored[i] = vals[start] - off > 1e-6 * abs(vals[start])
         # the row is left in neighbour-list order: sorting it cost more than the rest of the
         # assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles); only the
         # multigrid setup needs sorted rows and sorts its own copy (PressureSolver._hierarchy)
@@ -139,7 +153,7 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
                      np.zeros(n_fluid) if surface_pressure is None else surface_pressure)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                        wall_acc, div_u, dt, *extra)
-    floating = unanchored_rows(A)
+    floating = unanchored_rows(A, A.anchored)
     if len(floating):
         # A pocket of water touching only walls (a few particles trapped in a corner, or spray
         # caught between walls) has a pure-Neumann block: singular, and CG diverges on it.
@@ -204,13 +218,14 @@ def _reach(indptr, cols, anchored, reached):
                 tail += 1
 
 
-def unanchored_rows(A) -> np.ndarray:
+def unanchored_rows(A, anchored=None) -> np.ndarray:
     """Rows in connected blocks of A (structurally symmetric) with no Dirichlet row and no row
     coupled to one: one O(nnz) pass in Numba (scipy's connected components plus the row sums
     took half of the assembly time at 2.6e5 unknowns)."""
     n = A.shape[0]
-    anchored = np.empty(n, dtype=np.bool_)
-    _anchored_rows(A.indptr, A.indices, A.data, anchored)
+    if anchored is None:  # else the assembly's (_fill_rows), the same test on the same rows
+        anchored = np.empty(n, dtype=np.bool_)
+        _anchored_rows(A.indptr, A.indices, A.data, anchored)
     reached = np.zeros(n, dtype=np.bool_)
     _reach(A.indptr, A.indices, anchored, reached)
     return np.nonzero(~reached)[0]
@@ -235,12 +250,20 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     cols = np.empty(nnz, dtype=np.int32)
     vals = np.empty(nnz)
     rhs = np.empty(n_fluid)
+    vals32 = np.empty(nnz, dtype=np.float32)
+    inv_diag32 = np.empty(n_fluid, dtype=np.float32)
+    anchored = np.empty(n_fluid, dtype=np.bool_)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
-               density_relaxation, band_start, band_width, dirichlet, indptr, cols, vals, rhs)
+               density_relaxation, band_start, band_width, dirichlet, indptr, cols, vals, rhs,
+               vals32, inv_diag32, anchored)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False
+    # carried on the matrix so that they go wherever it goes (and die with it); anything that
+    # builds a new matrix from A loses them and the smoother converts that matrix itself
+    A.smoother_f32 = (vals32, inv_diag32)
+    A.anchored = anchored
     return A, rhs
 
 

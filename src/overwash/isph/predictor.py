@@ -16,12 +16,16 @@ from .pairs import divergence_pair, surface_viscosity, viscous_pair
 
 @njit(parallel=True, cache=True)
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
-                        u_max, use_surface_viscosity, nu_eff, div_u, dwr):
-    """nu_i = nu, plus Eq. 39 on free-surface particles (needs div u^n, computed here).
+                        u_max, use_surface_viscosity, nu_eff, div_u):
+    """nu_i = nu, plus Eq. 39 on free-surface particles (needs div u^n there, computed here).
 
-    Also caches dW/dr / r of every pair at r^n in `dwr`, for the predictor.
+    Only surface particles need div u^n, so only they sum over their neighbours (a pass over
+    every pair was 7 % of a step at 2.6e5 particles); div_u is left as it was elsewhere.
     """
     for i in prange(n_fluid):
+        nu_eff[i] = nu
+        if not use_surface_viscosity or surface[i] != 1:
+            continue
         d = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
@@ -29,21 +33,16 @@ def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
             if r2 <= 0.0:
-                dwr[k] = 0.0
                 continue
             dw = kernel_w_dwr(r2, h, kernel_id)[1]
-            dwr[k] = dw
             d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
         div_u[i] = d
-        extra = 0.0
-        if use_surface_viscosity and surface[i] == 1:
-            speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-            extra = surface_viscosity(dx, speed, d, u_max)
-        nu_eff[i] = nu + extra
+        speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        nu_eff[i] = nu + surface_viscosity(dx, speed, d, u_max)
 
 
 @njit(parallel=True, cache=True)
-def predict(pos, vel, n_fluid, offsets, indices, dwr, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
+def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
             theta, vel_star, pos_star):
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
@@ -56,7 +55,7 @@ def predict(pos, vel, n_fluid, offsets, indices, dwr, h, kernel_id, vol, nu, nu_
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
-            F = r2 * dwr[k]
+            F = r2 * kernel_w_dwr(r2, h, kernel_id)[1]  # evaluated here: cheaper than a cache
             if F == 0.0:
                 continue
             nu_j = nu_eff[j] if j < n_fluid else nu

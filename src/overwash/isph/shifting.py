@@ -34,7 +34,7 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
     diffuses momentum wherever shifting acts (everywhere in a wave). grad u is the
     kernel-gradient-corrected difference form (exact for linear fields).
     """
-    w_dx = kernel_w(dx, h, kernel_id)
+    inv_w_dx = 1.0 / kernel_w(dx, h, kernel_id)
     for i in prange(n_fluid):
         if law == LIND:
             D = coefficient * h * h
@@ -60,7 +60,7 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
             if r2 <= 0.0:
                 continue
             w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
-            f = 1.0 + R_ANTICLUMP * (w / w_dx) ** N_ANTICLUMP
+            f = 1.0 + R_ANTICLUMP * (w * inv_w_dx) ** N_ANTICLUMP
             gx += vol * f * dw * rx
             gy += vol * f * dw * ry
             if taylor:

@@ -210,16 +210,15 @@ class ISPHStep:
         nbrs = self.grid.build(p.pos, SUPPORT * h + skin)
         if len(self._dwr) < nbrs.n_pairs:
             self._dwr = np.empty(int(1.2 * nbrs.n_pairs) + 16)
-        dwr = self._dwr  # per-pair dW/dr / r, at r^n for the predictor, then at r*
+        dwr = self._dwr  # per-pair dW/dr / r at r*, from surface_pass
         tm["neighbours"] = time.perf_counter() - t0
 
         t1 = time.perf_counter()
         effective_viscosity(p.pos, p.vel, p.surface, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
-                            self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff, self.div_u,
-                            dwr)
+                            self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff, self.div_u)
         self.pos_star[:] = p.pos
         self.vel_star[:] = p.vel
-        predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, dwr, h, kid, vol, self.nu, self.nu_eff,
+        predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
                 self.g[0], self.g[1], dt, self.theta, self.vel_star, self.pos_star)
         self._set_boundaries(t + self.theta * dt, self.pos_star, self.vel_star, t_vel=t + dt)
         if self.plate is not None:
