@@ -54,17 +54,47 @@ def run(tmp_path, end, plate="", time=""):
 
 
 def test_held_plate_feels_its_buoyancy(tmp_path):
-    # held at its floating draft of 1 cm: the fluid force must be rho g (draft L) = 98.1 N/m
-    sim, ds = run(tmp_path, 0.5, plate="fixed = true")
-    late = ds.time.values >= 0.1
-    force = float(ds.force_y.values[late].mean())
+    # held at its floating draft of 1 cm: the fluid force must be Archimedes' rho g (draft L) =
+    # 98.1 N/m. In the paper's fluid (nu = 1e-3, as in its plate cases): 0.5 s means over 0.1-2 s
+    # were -0.66, -0.55, -0.12, -0.60 % (2026-12-15). With nu = 1e-6 the same tank at the
+    # default dt cap of 2 ms is not at rest (see docs/numerics.md, "Time step and viscosity").
+    text = TANK.format(end=1.0, plate="fixed = true", time="").replace(
+        "viscosity = 1.0e-6", "viscosity = 1.0e-3")
+    sim = Simulation(loads_case(text), tmp_path / "run", progress=False)
+    sim.run()
+    with xr.open_dataset(tmp_path / "run" / "plate.nc") as ds:
+        t, fy, heave = ds.time.values, ds.force_y.values, ds.heave.values
     buoyancy = RHO * G * 0.01 * 1.0
-    # The instantaneous force is noisy (ISPH pressure noise: 0.1 s means of 85-105 N here, and
-    # excursions to twice the buoyancy later in a 1 s run), so this is a regression check of the
-    # force integration (the paper's p = 0 on the surface particles gives half, a wrong pair
-    # form gives no pressure force at all), not issue 4's 1 % target, which is not met yet.
-    assert abs(force / buoyancy - 1) < 0.15, force
-    assert np.all(ds.heave.values == 0.0)
+    for a, b in [(0.1, 0.5), (0.5, 1.0 + 1e-9)]:
+        force = float(fy[(t >= a) & (t < b)].mean())
+        assert abs(force / buoyancy - 1) < 0.01, (a, b, force)
+    assert np.all(heave == 0.0)
+
+
+def test_plate_force_of_an_exact_hydrostatic_field_is_archimedes():
+    """The pair-force sum alone (no flow): the held plate in the exact field rho g (level - y)
+    gets rho g draft L; without the lattice factor it got -0.70 % (plate_coupling)."""
+    from overwash.bodies.plate_coupling import plate_pair_forces
+
+    from overwash.geometry import build_particles
+    from overwash.isph.step import ISPHStep
+    from overwash.kernels import SUPPORT
+    from overwash.neighbours import CellGrid
+
+    case = loads_case(TANK.format(end=0.002, plate="fixed = true", time=""))
+    p = build_particles(case)
+    step = ISPHStep(case, p, None)
+    a, b = step.plate_range
+    nf = p.n_fluid
+    nb = CellGrid((-0.1, 2.1, -0.1, 0.7), SUPPORT * step.h, p.n).build(p.pos, SUPPORT * step.h)
+    pressure = np.zeros(p.n)
+    pressure[:nf] = RHO * G * (0.30 - p.pos[:nf, 1])
+    out = np.zeros((b - a, 2))
+    plate_pair_forces(p.pos, p.vel, pressure, nf, a, b, nb.offsets, nb.indices, step.h,
+                      step.kernel_id, p.volume, RHO, 0.0, -G, p.wall_acc, 0.0, np.zeros(p.n),
+                      step._interface_factor, out)
+    assert abs(out[:, 1].sum() / (RHO * G * 0.01 * 1.0) - 1) < 1e-4
+    assert abs(out[:, 0].sum()) < 1e-9
 
 
 def test_released_plate_floats_stably(tmp_path):

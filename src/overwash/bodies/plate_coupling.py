@@ -12,7 +12,10 @@ conserving) SPH pair force, pressure and viscous,
 
 The symmetric form is used here because, summed over the fluid beside a boundary, it tends to
 the surface integral of p n (for two half-spaces sum_i sum_j V_i V_j grad W -> n/2 per unit
-area), so the plate feels its buoyancy and the water on top of it. The difference-form gradient
+area), so the plate feels its buoyancy and the water on top of it. On a lattice the sum falls short
+of n/2 (0.49652 for sinc5 at h = 1.2 dx, so a plate in an exactly hydrostatic field felt
+-0.70 % of its buoyancy); the pressure part is scaled by interface_factor, computed from the
+kernel on the lattice (not from any flow). The difference-form gradient
 that the fluid uses is blind to p_i near a boundary (only p_ij - p_i enters), so its reaction
 would not be the pressure force.
 
@@ -33,15 +36,35 @@ import numpy as np
 from numba import njit, prange
 
 from ..isph.pairs import ppe_coefficient, viscous_pair
-from ..kernels import kernel_dwdr
+from ..kernels import SUPPORT, kernel_dwdr
+
+
+def interface_factor(h: float, dx: float, kernel_id: int) -> float:
+    """1 / (2 S), S = sum_i sum_j V_i V_j dW/dn per unit length between two half-lattices of
+    spacing dx in contact (fluid rows at y = -(n + 1/2) dx, body rows at +(m + 1/2) dx): the
+    factor that makes the symmetric pair force of a uniform pressure p on a flat face p per
+    unit area, as the continuum limit S = 1/2 does."""
+    reach = int(math.ceil(SUPPORT * h / dx)) + 1
+    k = np.arange(-reach, reach + 1)
+    S = 0.0
+    for m in range(reach):
+        for n in range(reach):
+            ry = (m + n + 1.0) * dx
+            r = np.hypot(k * dx, ry)
+            inside = r < SUPPORT * h
+            dw = np.array([kernel_dwdr(float(x), h, kernel_id) for x in r[inside]])
+            S += float(np.sum(dx ** 4 * np.abs(dw) * ry / r[inside]))
+    return 1.0 / (2.0 * S / dx)
 
 
 @njit(parallel=True, cache=True)
 def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offsets, indices, h,
-                      kernel_id, vol, rho0, gx, gy, wall_acc, nu, nu_eff, force_out):
-    """force_out[j - plate_start] = pair force of the fluid on plate particle j (pressure +
-    viscous). With gx = gy = 0, nu = 0 and the acceleration and pressure of a perturbation, it
-    gives the linear part only (used for the added mass)."""
+                      kernel_id, vol, rho0, gx, gy, wall_acc, nu, nu_eff, pressure_scale,
+                      force_out):
+    """force_out[j - plate_start] = pair force of the fluid on plate particle j (pressure,
+    times pressure_scale = interface_factor, + viscous). With gx = gy = 0, nu = 0 and the
+    acceleration and pressure of a perturbation, it gives the linear part only (used for the
+    added mass)."""
     eps2 = (1e-3 * h) ** 2
     for jj in prange(plate_end - plate_start):
         j = plate_start + jj
@@ -62,7 +85,7 @@ def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offse
                 continue
             # p_ij mirrored from p_i across the plate, in the plate's accelerating frame
             p_mirror = pressure[i] + rho0 * ((gx - wall_acc[j, 0]) * (-rx) + (gy - wall_acc[j, 1]) * (-ry))
-            c = vol * vol * (pressure[i] + p_mirror) * dw / r
+            c = pressure_scale * vol * vol * (pressure[i] + p_mirror) * dw / r
             fx += c * rx
             fy += c * ry
             if nu > 0.0:

@@ -220,6 +220,13 @@ class VCycle:
         _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, False)
 
 
+def true_relative_residual(A, x, b, bnorm):
+    """|b - A x| / |b|, recomputed from x (not CG's updated residual), in Numba."""
+    r = np.empty_like(b)
+    _residual(A.indptr, A.indices, A.data, x, b, r)
+    return float(np.sqrt(_dot(r, r))) / bnorm
+
+
 def pcg(A, b, x0, precondition, tolerance, max_iterations):
     """CG on A x = b from x0, stopping at |r| <= tolerance |b| (the updated residual, as
     scipy's cg). precondition(r, out) writes M r into out. Returns x, iterations."""

@@ -31,7 +31,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .multigrid import VCycle, pcg
+from .multigrid import VCycle, pcg, true_relative_residual
 from .pairs import mirrored_wall_pressure, ppe_coefficient
 
 FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) full
@@ -363,7 +363,7 @@ class PressureSolver:
             return np.zeros_like(b), 0, 0.0
         self._vcycle.set_fine_operator(A)
         x, it = pcg(A, b, x0, self._vcycle.apply, self.tolerance, self.max_iterations)
-        res = np.linalg.norm(b - A @ x) / bnorm
+        res = true_relative_residual(A, x, b, bnorm)
         return x, it, res
 
     def _cg(self, A, b, x0, M):

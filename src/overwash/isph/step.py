@@ -17,7 +17,8 @@ import numpy as np
 
 from ..bodies.paddle import PaddleMotion
 from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
-from ..bodies.plate_coupling import generalised, plate_pair_forces, rhs_sensitivity
+from ..bodies.plate_coupling import (generalised, interface_factor, plate_pair_forces,
+                                     rhs_sensitivity)
 from ..geometry import still_level
 from ..case.schema import Case
 from ..kernels import KERNEL_IDS, SUPPORT
@@ -59,6 +60,7 @@ class ISPHStep:
         self.p = particles
         self.h = case.h
         self.kernel_id = KERNEL_IDS[case.resolution.kernel]
+        self._interface_factor = interface_factor(self.h, case.resolution.dx, self.kernel_id)
         self.g = np.array([0.0, -case.fluid.gravity])
         self.nu = case.fluid.viscosity
         self.paddle = paddle
@@ -147,7 +149,8 @@ class ISPHStep:
         gx, gy = (0.0, 0.0) if linear_only else (self.g[0], self.g[1])
         plate_pair_forces(self.pos_star, p.vel, pressure, p.n_fluid, a, b, nbrs.offsets,
                           nbrs.indices, self.h, self.kernel_id, p.volume, p.rho0, gx, gy, wall_acc,
-                          0.0 if linear_only else self.nu, self.nu_eff, self._plate_force)
+                          0.0 if linear_only else self.nu, self.nu_eff, self._interface_factor,
+                          self._plate_force)
         return generalised(self._plate_force, self._phi)
 
     def _update_added_mass(self, A, nbrs):
