@@ -36,6 +36,7 @@ from .io.atomic import atomic_write_text
 from .io.timeseries import write_timeseries
 from .io.vtk import PVDSeries, write_vtu
 from .isph.ppe import PressureSolveError
+from .isph.timestep import gravity_wave_limit
 from .isph.step import ISPHStep
 from .probes import Probes
 from .schedules import TimeInterval
@@ -119,6 +120,22 @@ class Simulation:
             log.info("overwash %s: case %s, dx = %g m, h = %g m, %d particles (%d fluid, %d "
                      "boundary)", __version__, case.name, case.resolution.dx, case.h, p.n,
                      p.n_fluid, p.n - p.n_fluid)
+            self._warn_low_viscosity_step()
+
+    def _warn_low_viscosity_step(self):
+        """Water at rest with nu = 1e-6 was not at rest at dt above ~0.13 h / sqrt(g H) (ISPH
+        here; nu = 1e-3 damps it): say so at the start rather than let a user find out."""
+        c, t = self.case, self.case.time
+        if c.fluid.viscosity >= 1e-4 or t.gravity_wave_number is not None:
+            return
+        H = self.step.water_height
+        safe = gravity_wave_limit(c.h, c.fluid.gravity, H, 0.1)
+        cap = t.fixed_dt if t.fixed_dt is not None else t.max_dt
+        if cap > 1.3 * safe:
+            log.warning("fluid.viscosity = %g with a time step of up to %.3g s: water at rest "
+                        "at this viscosity was unstable above %.3g s (0.13 h / sqrt(g H), H = "
+                        "%.3g m); set time.gravity_wave_number = 0.1 (or time.max_dt = %.3g); "
+                        "docs/numerics.md", c.fluid.viscosity, cap, 1.3 * safe, H, safe)
 
     @classmethod
     def resume(cls, run_dir: Path | str, end_time: float | None = None,

@@ -213,6 +213,11 @@ class Time(_Strict):
     viscous_number: Real = Field(0.125, gt=0, le=1.0, description="viscous limit dt <= c * h^2 / nu_max")
     force_number: Real = Field(0.25, gt=0, le=1.0, description="body-force limit dt <= c * sqrt(h / g)")
     max_dt: Real = Field(2.0e-3, gt=0, description="cap on the adaptive time step [s]")
+    gravity_wave_number: Real | None = Field(
+        None, gt=0, le=1.0,
+        description="long-wave limit dt <= c * h / sqrt(g H), H the water's initial height; off "
+        "by default. Water at rest with nu = 1e-6 was not at rest above c ~ 0.13 (0.1 is safe; "
+        "nu = 1e-3 damps it): docs/numerics.md, 'Time step and viscosity'")
     fixed_dt: Real | None = Field(None, gt=0, description="use this fixed step instead (the paper used 1e-5 s)")
     min_dt: Real | None = Field(
         1.0e-7, gt=0,

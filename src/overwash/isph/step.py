@@ -29,7 +29,7 @@ from .free_surface import DENSITY, DIVERGENCE, surface_pass
 from .ppe import PressureSolver, assemble, surface_pressure
 from .predictor import effective_viscosity, predict
 from .shifting import SHIFTING_LAWS, shift
-from .timestep import stable_dt
+from .timestep import gravity_wave_limit, stable_dt
 
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
@@ -90,6 +90,11 @@ class ISPHStep:
         self._dwr = np.empty(0)
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
+        fy = particles.pos[:nf, 1]
+        self.water_height = float(fy.max() - fy.min()) + particles.dx if nf else 0.0
+        gw = case.time.gravity_wave_number
+        self.wave_limit = (None if gw is None else
+                           gravity_wave_limit(self.h, case.fluid.gravity, self.water_height, gw))
         self._set_boundaries(0.0, particles.pos, particles.vel)
         self.plate = None
         if case.geometry.plate is not None:
@@ -198,7 +203,7 @@ class ISPHStep:
         u = max(u, self._paddle_speed_max, self._plate_speed())
         nu_max = max(self.nu, float(self.nu_eff[:nf].max(initial=0.0)))
         return stable_dt(self.h, u, nu_max, self.case.fluid.gravity, t.cfl, t.viscous_number,
-                         t.force_number, t.max_dt)
+                         t.force_number, t.max_dt, self.wave_limit)
 
     # -- the step ---------------------------------------------------------------------------
     def advance(self, t: float, dt: float) -> StepStats:

@@ -5,9 +5,12 @@ import math
 
 
 def stable_dt(h: float, u_max: float, nu_max: float, g: float, cfl: float, viscous_number: float,
-              force_number: float, max_dt: float) -> tuple[float, str]:
+              force_number: float, max_dt: float, wave_limit: float | None = None
+              ) -> tuple[float, str]:
     """The smallest of the limits, and which one it was (for the log)."""
     limits = {"max_dt": max_dt}
+    if wave_limit is not None:
+        limits["gravity_wave"] = wave_limit
     if u_max > 0:
         limits["cfl"] = cfl * h / u_max
     if nu_max > 0:
@@ -16,3 +19,8 @@ def stable_dt(h: float, u_max: float, nu_max: float, g: float, cfl: float, visco
         limits["force"] = force_number * math.sqrt(h / g)
     name = min(limits, key=limits.get)
     return limits[name], name
+
+
+def gravity_wave_limit(h: float, g: float, water_height: float, number: float) -> float:
+    """dt <= number * h / sqrt(g H): the long-wave speed sqrt(g H) over a smoothing length."""
+    return number * h / math.sqrt(max(g * water_height, 1e-300))
