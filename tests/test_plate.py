@@ -13,10 +13,12 @@ from overwash.guards import RunStopped
 from overwash.simulation import Simulation
 
 RHO, G = 1000.0, 9.81
+# the paper's fluid (nu = 1e-3): with nu = 1e-6 this 0.3 m deep tank at the default dt cap of
+# 2 ms is past the low-viscosity time-step limit (docs/numerics.md, "Time step and viscosity")
 TANK = """
 name = "plate_tank"
 [fluid]
-viscosity = 1.0e-6
+viscosity = 1.0e-3
 [resolution]
 dx = 0.01
 [[geometry.fluid]]
@@ -55,11 +57,8 @@ def run(tmp_path, end, plate="", time=""):
 
 def test_held_plate_feels_its_buoyancy(tmp_path):
     # held at its floating draft of 1 cm: the fluid force must be Archimedes' rho g (draft L) =
-    # 98.1 N/m. In the paper's fluid (nu = 1e-3, as in its plate cases): 0.5 s means over 0.1-2 s
-    # were -0.66, -0.55, -0.12, -0.60 % (2026-12-15). With nu = 1e-6 the same tank at the
-    # default dt cap of 2 ms is not at rest (see docs/numerics.md, "Time step and viscosity").
-    text = TANK.format(end=1.0, plate="fixed = true", time="").replace(
-        "viscosity = 1.0e-6", "viscosity = 1.0e-3")
+    # 98.1 N/m; 0.5 s means over 0.1-2 s were -0.66, -0.55, -0.12, -0.60 % (2026-12-15)
+    text = TANK.format(end=1.0, plate="fixed = true", time="")
     sim = Simulation(loads_case(text), tmp_path / "run", progress=False)
     sim.run()
     with xr.open_dataset(tmp_path / "run" / "plate.nc") as ds:
