@@ -69,8 +69,8 @@ class Box:
         self.g = np.array([0.0, -self.case.fluid.gravity])
         xmin, xmax, ymin, ymax = self.case.domain_bounds()
         pad = 4 * self.h
-        self.grid = CellGrid((xmin - pad, xmax + pad, ymin - pad, ymax + pad), SUPPORT * self.h,
-                             p.n)
+        self.grid_bounds = (xmin - pad, xmax + pad, ymin - pad, ymax + pad)
+        self.grid = CellGrid(self.grid_bounds, SUPPORT * self.h, p.n)
         self.nb = self.grid.build(p.pos, SUPPORT * self.h)
 
     def surface(self, pos, vel, dt):
@@ -336,13 +336,13 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     surface = np.zeros(n, np.int8)
     surface[pos[:, 1] > 0.7] = 1
     counts = np.empty(n, dtype=np.int64)
-    ppe._row_counts(pos, n, nb.offsets, nb.indices, surface, counts)
+    dwr = pair_dwr(pos, nb.offsets, nb.indices, n, h, 0)  # no surface_pass here: computed directly
+    assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
+    ppe._row_counts(pos, n, nb.offsets, nb.indices, dwr, surface, counts)
     indptr = np.concatenate([[0], np.cumsum(counts)])
     cols = np.full(indptr[-1], -1, dtype=np.int32)  # sentinel: every slot must be written
     vals = np.full(indptr[-1], np.nan)
     rhs = np.empty(n)
-    dwr = pair_dwr(pos, nb.offsets, nb.indices, n, h, 0)  # no surface_pass here: computed directly
-    assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
                    h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
                    0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs,
@@ -421,3 +421,27 @@ def test_assembly_by_products_equal_the_passes_they_replace():
     ppe._anchored_rows(A.indptr, A.indices, A.data, ref_anchored)
     assert np.array_equal(A.anchored, ref_anchored)
     assert 0 < ref_anchored.sum() < A.shape[0]  # both kinds of row occur
+
+
+def test_pairs_in_the_skin_leave_no_matrix_entries():
+    """A neighbour list with a skin (radius > support, as ISPHStep builds it) must give the same
+    matrix and right-hand side as one without: the extra pairs have W = 0 and are not stored."""
+    b = box()
+    p = b.p
+    x, y = p.pos[:, 0], p.pos[:, 1]
+    vel = np.column_stack([0.1 * np.sin(0.5 * math.pi * x), 0.05 * y ** 2])
+    vel[p.n_fluid:] = 0.0
+    out0 = b.surface(p.pos, vel, 1e-3)
+    A0, b0 = b.assemble(p.pos, out0, 1e-3)
+    wide = CellGrid(b.grid_bounds, 1.3 * SUPPORT * b.h, p.n).build(p.pos, 1.3 * SUPPORT * b.h)
+    assert wide.n_pairs > 1.3 * b.nb.n_pairs
+    saved = b.nb
+    try:
+        b.nb = wide
+        out1 = b.surface(p.pos, vel, 1e-3)
+        A1, b1 = b.assemble(p.pos, out1, 1e-3)
+    finally:
+        b.nb = saved
+    assert A1.nnz == A0.nnz and np.all(A1.data != 0.0)
+    assert abs(A1.sorted_indices() - A0.sorted_indices()).max() <= 1e-12 * abs(A0).max()
+    assert np.allclose(b1, b0, rtol=1e-12, atol=1e-9 * np.abs(b0).max())

@@ -38,7 +38,7 @@ FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) ful
 
 
 @njit(parallel=True, cache=True)
-def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
+def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, counts):
     for i in prange(n_fluid):
         if surface[i] == 1:
             counts[i] = 1
@@ -46,7 +46,9 @@ def _row_counts(pos, n_fluid, offsets, indices, surface, counts):
         k = 1
         for s in range(offsets[i], offsets[i + 1]):
             j = indices[s]
-            if j != i and j < n_fluid and surface[j] == 0:
+            # dwr = 0: the pair is in the list's skin, beyond the kernel's support at r*; its
+            # coefficient is 0 and storing it made up to a fifth of the matrix in a moving wave
+            if j != i and j < n_fluid and surface[j] == 0 and dwr[s] != 0.0:
                 # a coincident pair has no direction: _fill_rows skips it, so must the count
                 if pos[i, 0] != pos[j, 0] or pos[i, 1] != pos[j, 1]:
                     k += 1
@@ -79,7 +81,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
             F = r2 * dwr[s]
-            if r2 <= 0.0:
+            if r2 <= 0.0 or F == 0.0:
                 continue
             if j < n_fluid:
                 c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
@@ -242,7 +244,7 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
               dirichlet):
     counts = np.empty(n_fluid, dtype=np.int64)
-    _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, surface, counts)
+    _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, counts)
     indptr = np.empty(n_fluid + 1, dtype=np.int64)
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
