@@ -152,3 +152,18 @@ def test_plate_run_killed_and_resumed_is_bit_identical(tmp_path):
             assert fa[n][()].tobytes() == fb[n][()].tobytes(), f"{n} differs"
     assert (ref / "plate.csv").read_bytes() == (out / "plate.csv").read_bytes()
     assert (ref / "timeseries.csv").read_bytes() == (out / "timeseries.csv").read_bytes()
+
+
+def test_interface_factor_tends_to_one_as_the_kernel_widens():
+    # 1 / (2 S) with S the lattice sum of V^2 dW/dn between two half-lattices: 1.0070 for sinc5 at
+    # h = 1.2 dx (the -0.70 % of a plate in an exact hydrostatic field), closer to the continuum's
+    # 1 as h / dx grows
+    from overwash.bodies.plate_coupling import interface_factor
+    from overwash.kernels import KERNEL_IDS
+
+    f12 = interface_factor(0.012, 0.01, KERNEL_IDS["sinc5"])
+    f15 = interface_factor(0.015, 0.01, KERNEL_IDS["sinc5"])
+    assert abs(f12 - 1.00701) < 1e-4
+    assert 1.0 < f15 < f12 and f15 - 1.0 < 1e-3
+    # scale-free: only h / dx matters
+    assert abs(interface_factor(1.2, 1.0, KERNEL_IDS["sinc5"]) - f12) < 1e-12
