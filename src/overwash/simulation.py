@@ -36,7 +36,8 @@ from .io.atomic import atomic_write_text
 from .io.timeseries import write_timeseries
 from .io.vtk import PVDSeries, write_vtu
 from .isph.ppe import PressureSolveError
-from .isph.timestep import gravity_wave_limit
+from .isph.timestep import (LOW_VISCOSITY, SAFE_GRAVITY_WAVE_NUMBER,
+                             UNSTABLE_GRAVITY_WAVE_NUMBER, gravity_wave_limit)
 from .isph.step import ISPHStep
 from .probes import Probes
 from .schedules import TimeInterval
@@ -123,19 +124,21 @@ class Simulation:
             self._warn_low_viscosity_step()
 
     def _warn_low_viscosity_step(self):
-        """Water at rest with nu = 1e-6 was not at rest at dt above ~0.13 h / sqrt(g H) (ISPH
-        here; nu = 1e-3 damps it): say so at the start rather than let a user find out."""
+        """Say at the start, rather than let a user find out, when a low-viscosity run's step may
+        exceed the long-wave limit at which water at rest was found unstable (timestep.py)."""
         c, t = self.case, self.case.time
-        if c.fluid.viscosity >= 1e-4 or t.gravity_wave_number is not None:
+        if c.fluid.viscosity >= LOW_VISCOSITY or t.gravity_wave_number is not None:
             return
         H = self.step.water_height
-        safe = gravity_wave_limit(c.h, c.fluid.gravity, H, 0.1)
+        unstable = gravity_wave_limit(c.h, c.fluid.gravity, H, UNSTABLE_GRAVITY_WAVE_NUMBER)
+        safe = gravity_wave_limit(c.h, c.fluid.gravity, H, SAFE_GRAVITY_WAVE_NUMBER)
         cap = t.fixed_dt if t.fixed_dt is not None else t.max_dt
-        if cap > 1.3 * safe:
+        if cap > unstable:
             log.warning("fluid.viscosity = %g with a time step of up to %.3g s: water at rest "
-                        "at this viscosity was unstable above %.3g s (0.13 h / sqrt(g H), H = "
-                        "%.3g m); set time.gravity_wave_number = 0.1 (or time.max_dt = %.3g); "
-                        "docs/numerics.md", c.fluid.viscosity, cap, 1.3 * safe, H, safe)
+                        "at this viscosity was unstable above %.3g s (%g h / sqrt(g H), H = "
+                        "%.3g m); set time.gravity_wave_number = %g (or time.max_dt = %.3g); "
+                        "docs/numerics.md", c.fluid.viscosity, cap, unstable,
+                        UNSTABLE_GRAVITY_WAVE_NUMBER, H, SAFE_GRAVITY_WAVE_NUMBER, safe)
 
     @classmethod
     def resume(cls, run_dir: Path | str, end_time: float | None = None,

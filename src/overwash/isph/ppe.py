@@ -46,12 +46,15 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, counts):
         k = 1
         for s in range(offsets[i], offsets[i + 1]):
             j = indices[s]
-            # dwr = 0: the pair is in the list's skin, beyond the kernel's support at r*; its
-            # coefficient is 0 and storing it made up to a fifth of the matrix in a moving wave
-            if j != i and j < n_fluid and surface[j] == 0 and dwr[s] != 0.0:
-                # a coincident pair has no direction: _fill_rows skips it, so must the count
-                if pos[i, 0] != pos[j, 0] or pos[i, 1] != pos[j, 1]:
-                    k += 1
+            if j == i or j >= n_fluid or surface[j] != 0:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            # the same test as _fill_rows: F = r^2 dW/dr / r = 0 for a coincident pair (no
+            # direction) and for a pair in the list's skin, beyond the support at r* (storing
+            # those zeros made up to a fifth of the matrix in a moving wave)
+            if (rx * rx + ry * ry) * dwr[s] != 0.0:
+                k += 1
         counts[i] = k
 
 
@@ -81,7 +84,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
             F = r2 * dwr[s]
-            if r2 <= 0.0 or F == 0.0:
+            if F == 0.0:  # coincident, or beyond the support (see _row_counts)
                 continue
             if j < n_fluid:
                 c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)

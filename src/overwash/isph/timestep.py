@@ -21,6 +21,13 @@ def stable_dt(h: float, u_max: float, nu_max: float, g: float, cfl: float, visco
     return limits[name], name
 
 
+# Water at rest with nu = 1e-6 was not at rest above dt = 0.13 h / sqrt(g H) and quiet at 0.065;
+# nu = 1e-3 damps it (docs/numerics.md, "Time step and viscosity")
+UNSTABLE_GRAVITY_WAVE_NUMBER = 0.13
+SAFE_GRAVITY_WAVE_NUMBER = 0.1
+LOW_VISCOSITY = 1e-4  # below this the limit matters
+
+
 def gravity_wave_limit(h: float, g: float, water_height: float, number: float) -> float:
     """dt <= number * h / sqrt(g H): the long-wave speed sqrt(g H) over a smoothing length."""
     return number * h / math.sqrt(max(g * water_height, 1e-300))
