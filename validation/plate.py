@@ -11,6 +11,11 @@ elastic mode (largest rms amplitude), the rms of mode 2, and the mean water volu
 Prints one table beside the paper's figures and draws, per case, heave and pitch, the first four
 modal amplitudes and the overwash volume against t* (docs/figures/plate_<case>.png), and the
 particles around the plate at t* = 1..6 coloured by speed (docs/figures/plate_<case>_snapshots.png).
+Then one line per statement of the paper (ERRATA.md: amplitudes, heave period, pitch lagging heave,
+mode 2 dominant and mostly negative, its fall with stiffness, more water on the stiffer plate and
+on the front half, pitch mostly positive and a2 changing sign at T = 1.2 s, ...) with what the runs
+show, ending with `plate_amplitudes_within_20pct=` and `plate_findings_same=<n>/<judged>`.
+A run that stopped early is analysed over the part of 1 <= t* <= 6 it reached (column "t* reached").
 """
 from __future__ import annotations
 
@@ -72,7 +77,75 @@ def analyse(run_dir: Path) -> dict:
         res["a2_mean"] = float(np.mean(ds["a2"].values[w])) if "a2" in ds else np.nan
     res["overwash_mean"] = float(np.mean(ds.overwash_volume.values[w]))
     res["wet_mean"] = float(np.mean(ds.wet_fraction.values[w]))
+    pitch = ds.pitch_deg.values
+    res["pitch_positive_fraction"] = float(np.mean(pitch[w] > 0))
+    res["pitch_lag_periods"] = _lag(heave[w], pitch[w], float(np.diff(ds.time.values).mean()),
+                                    float(ds.attrs["period"]))
+    res["heave_period"] = _dominant_period(heave[w], float(np.diff(ds.time.values).mean()))
+    if "a1" in ds:
+        res["a1_rms"] = float(np.sqrt(np.mean(ds.a1.values[w] ** 2)))
+        a2 = ds.a2.values[w]
+        res["a2_negative_fraction"] = float(np.mean(a2 < 0))
+        res["a2_extremes"] = (float(a2.min()), float(a2.max()))
+    full = np.nonzero(w & (ds.wet_fraction.values >= 1.0))[0]
+    res["first_submerged_t_star"] = float(ts[full[0]]) if len(full) else np.nan
+    res.update(_front_back(run_dir, float(ds.attrs["t0"]), float(ds.attrs["period"]), float(ds.attrs["dx"])))
     return res
+
+
+def _dominant_period(x: np.ndarray, dt: float) -> float:
+    """Period of the largest peak of the detrended signal's spectrum."""
+    x = x - x.mean()
+    n = 16 * len(x)  # zero-padded, so the peak is not rounded to a 1/(window) frequency bin
+    spec = np.abs(np.fft.rfft(x * np.hanning(len(x)), n))
+    f = np.fft.rfftfreq(n, dt)
+    return float(1.0 / f[1 + np.argmax(spec[1:])])
+
+
+def _lag(a: np.ndarray, b: np.ndarray, dt: float, period: float) -> float:
+    """How far b lags a, in wave periods (in [-0.5, 0.5)), from their cross-correlation."""
+    a = a - a.mean()
+    b = b - b.mean()
+    n = int(round(period / dt))
+    lags = np.arange(-n // 2, n // 2 + 1)
+    cc = [np.mean(a[max(0, -k): len(a) - max(0, k)] * b[max(0, k): len(b) - max(0, -k)]) for k in lags]
+    return float(lags[int(np.argmax(cc))] * dt / period)
+
+
+def _front_back(run_dir: Path, t0: float, T: float, dx: float) -> dict:
+    """Water above the plate's front (wave-side) and back halves, from the particle snapshots.
+
+    Per snapshot with 1 <= t* <= 6: the plate's top in columns dx wide is its highest plate
+    particle; fluid particles in a column above that top are water on the plate (area dx^2 each).
+    Snapshots are a quarter period apart, so these are means over about 20 samples.
+    """
+    from overwash.io.vtk import read_pvd, read_vtu
+
+    try:
+        series = read_pvd(run_dir / "snapshots" / "particles.pvd")
+    except (OSError, ValueError):
+        return {}
+    front, back = [], []
+    for t, name in series:
+        if not 1.0 <= (t - t0) / T <= 6.0:
+            continue
+        pos, data = read_vtu(run_dir / "snapshots" / name)
+        kind = data["kind"]
+        plate = pos[kind == 3]
+        fluid = pos[kind == 0]
+        x0, x1, xc = plate[:, 0].min(), plate[:, 0].max(), plate[:, 0].mean()
+        nb = max(1, int(round((x1 - x0) / dx)))
+        col = lambda x: np.clip(((x - x0) / (x1 - x0) * nb).astype(int), 0, nb - 1)
+        top = np.full(nb, -np.inf)
+        np.maximum.at(top, col(plate[:, 0]), plate[:, 1])
+        on = (fluid[:, 0] >= x0) & (fluid[:, 0] <= x1)
+        f = fluid[on]
+        above = f[:, 1] > top[col(f[:, 0])]
+        front.append(np.sum(above & (f[:, 0] < xc)) * dx * dx)
+        back.append(np.sum(above & (f[:, 0] >= xc)) * dx * dx)
+    if not front:
+        return {}
+    return {"overwash_front": float(np.mean(front)), "overwash_back": float(np.mean(back))}
 
 
 def figures(run_dir: Path, figdir: Path) -> None:
@@ -157,7 +230,78 @@ def main(argv=None):
               f"{r['pitch_range'][0]:+.1f} .. {r['pitch_range'][1]:+.1f} | {p['pitch']} | "
               f"{r.get('dominant_mode', '-')} | {p['mode']} | {r.get('a2_rms', np.nan):.4f} | "
               f"{1e3 * r['overwash_mean']:.2f} | {r['wet_mean']:.2f} |")
+    findings(rows)
     return 0
+
+
+def _rel(x: float, ref: float) -> str:
+    return f"{x:.3f} ({100 * (x / ref - 1):+.0f} %)"
+
+
+def findings(rows: list[dict]) -> None:
+    """The paper's statements (ERRATA.md) beside what these runs show, one line each."""
+    by = {r["name"]: r for r in rows if "heave_amp" in r}
+    lines: list[tuple[str, str, str, bool | None]] = []  # None: shown, not judged
+    amps_ok = []
+    for T, ref in (("1.5", 0.12), ("1.2", 0.08)):
+        soft, stiff = by.get(f"plate_T{T}_E25MPa"), by.get(f"plate_T{T}_E2.5GPa")
+        for r in (soft, stiff):
+            if r is None:
+                continue
+            ok = abs(r["heave_amp"] / ref - 1) <= 0.2
+            amps_ok.append(ok)
+            lines.append((f"{r['name']}: heave amplitude [m]", f"~{ref}", _rel(r["heave_amp"], ref), ok))
+            lines.append((f"{r['name']}: heave period / T", "1", f"{r['heave_period'] / float(T):.2f}",
+                          abs(r["heave_period"] / float(T) - 1) < 0.1))
+            if T == "1.5":
+                lo, hi = r["pitch_range"]
+                ok = abs((hi - lo) / 31.0 - 1) <= 0.2
+                amps_ok.append(ok)
+                lines.append((f"{r['name']}: pitch range [deg]", "-15 .. +16 (span 31)",
+                              f"{lo:+.1f} .. {hi:+.1f} (span {hi - lo:.1f}, {100 * ((hi - lo) / 31 - 1):+.0f} %)", ok))
+                lines.append((f"{r['name']}: heave range [m]", "-0.10 .. +0.14",
+                              f"{r['heave_range'][0]:+.3f} .. {r['heave_range'][1]:+.3f}", None))
+                lines.append((f"{r['name']}: pitch lags heave [periods]", "> 0",
+                              f"{r['pitch_lag_periods']:+.2f}", r["pitch_lag_periods"] > 0))
+                lines.append((f"{r['name']}: dominant mode, a2 < 0 fraction", "a2, mostly negative",
+                              f"{r.get('dominant_mode')}, {r.get('a2_negative_fraction', np.nan):.2f}",
+                              r.get("dominant_mode") == "a2" and r.get("a2_negative_fraction", 0) > 0.5))
+                lines.append((f"{r['name']}: water on front / back half [L/m]", "front > back",
+                              f"{1e3 * r.get('overwash_front', np.nan):.2f} / {1e3 * r.get('overwash_back', np.nan):.2f}",
+                              r.get("overwash_front", 0) > r.get("overwash_back", np.inf)))
+            else:
+                lines.append((f"{r['name']}: time with pitch > 0", "mostly", f"{100 * r['pitch_positive_fraction']:.0f} %",
+                              r["pitch_positive_fraction"] > 0.5))
+                lo, hi = r.get("a2_extremes", (np.nan, np.nan))
+                big = max(abs(lo), abs(hi))
+                lines.append((f"{r['name']}: a2 changes sign (min, max) [m]", "yes", f"{lo:+.4f}, {hi:+.4f}",
+                              lo < -0.25 * big and hi > 0.25 * big))
+        if soft and stiff:
+            ratio = stiff["a2_rms"] / soft["a2_rms"]
+            lines.append((f"T = {T} s: a2 rms 2.5 GPa / 25 MPa", "< 1 (falls with stiffness)", f"{ratio:.2f}", ratio < 1))
+            if T == "1.5":
+                lines.append((f"T = {T} s: water on plate 2.5 GPa vs 25 MPa [L/m]", "more on the stiffer",
+                              f"{1e3 * stiff['overwash_mean']:.2f} vs {1e3 * soft['overwash_mean']:.2f}",
+                              stiff["overwash_mean"] > soft["overwash_mean"]))
+            else:
+                ts = stiff["first_submerged_t_star"]
+                lines.append((f"T = {T} s: 2.5 GPa plate first fully wet at t*", "<= 5", f"{ts:.2f}", ts <= 5))
+    for E in ("25MPa", "2.5GPa"):
+        a, b = by.get(f"plate_T1.5_E{E}"), by.get(f"plate_T1.2_E{E}")
+        if a and b and "a1_rms" in a and "a1_rms" in b:
+            ra, rb = a["a1_rms"] / a["a2_rms"], b["a1_rms"] / b["a2_rms"]
+            lines.append((f"E = {E}: a1/a2 rms, T = 1.2 vs 1.5 s", "mode 1 more evident at T = 1.2 s",
+                          f"{rb:.2f} vs {ra:.2f}", rb > ra))
+    if not lines:
+        return
+    print()
+    print("| finding | paper | here | same |")
+    print("|---|---|---|---|")
+    for what, paper, here, ok in lines:
+        print(f"| {what} | {paper} | {here} | {'-' if ok is None else 'yes' if ok else 'NO'} |")
+    judged = [ok for *_, ok in lines if ok is not None]
+    print(f"plate_amplitudes_within_20pct={all(amps_ok)}")
+    print(f"plate_findings_same={sum(judged)}/{len(judged)}")
 
 
 if __name__ == "__main__":
