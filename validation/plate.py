@@ -15,7 +15,8 @@ Then one line per statement of the paper (ERRATA.md: amplitudes, heave period, p
 mode 2 dominant and mostly negative, its fall with stiffness, more water on the stiffer plate and
 on the front half, pitch mostly positive and a2 changing sign at T = 1.2 s, ...) with what the runs
 show, ending with `plate_amplitudes_within_20pct=` and `plate_findings_same=<n>/<judged>`.
-A run that stopped early is analysed over the part of 1 <= t* <= 6 it reached (column "t* reached").
+A run that stopped early is analysed over the part of the window it reached (column "t* reached");
+`--t-star-max` shortens the window, to compare runs over a common one.
 """
 from __future__ import annotations
 
@@ -54,18 +55,23 @@ def run_case(name: str, dx: float, out: Path, max_periods: float | None) -> Path
     return out / name
 
 
-def analyse(run_dir: Path) -> dict:
+def analyse(run_dir: Path, t_star_max: float = 6.0) -> dict:
     import xarray as xr
 
     with xr.open_dataset(run_dir / "plate.nc") as ds:
         ds = ds.load()
     ts = ds.t_star.values
-    w = (ts >= 1.0) & (ts <= 6.0)
+    w = (ts >= 1.0) & (ts <= t_star_max)
     res = dict(name=run_dir.name, t_star_end=float(ts[-1]))
     if w.sum() < 10:
         return res
     heave = ds.heave.values
-    per = [heave[(ts >= k) & (ts < k + 1)] for k in range(1, 6) if ((ts >= k) & (ts < k + 1)).sum() > 5]
+    # whole periods only: a period cut short by the end of the run would read too small
+    full = 0.9 * float(ds.attrs["period"]) / float(np.diff(ds.time.values).mean())
+    per = [heave[(ts >= k) & (ts < k + 1)] for k in range(1, int(np.ceil(t_star_max)))
+           if k + 1 <= t_star_max + 1e-9 and ((ts >= k) & (ts < k + 1)).sum() >= full]
+    if not per:
+        return res
     res["heave_amp"] = float(np.mean([np.ptp(x) / 2 for x in per]))
     res["heave_range"] = (float(heave[w].min()), float(heave[w].max()))
     res["pitch_range"] = (float(ds.pitch_deg.values[w].min()), float(ds.pitch_deg.values[w].max()))
@@ -89,7 +95,8 @@ def analyse(run_dir: Path) -> dict:
         res["a2_extremes"] = (float(a2.min()), float(a2.max()))
     full = np.nonzero(w & (ds.wet_fraction.values >= 1.0))[0]
     res["first_submerged_t_star"] = float(ts[full[0]]) if len(full) else np.nan
-    res.update(_front_back(run_dir, float(ds.attrs["t0"]), float(ds.attrs["period"]), float(ds.attrs["dx"])))
+    res.update(_front_back(run_dir, float(ds.attrs["t0"]), float(ds.attrs["period"]), float(ds.attrs["dx"]),
+                           t_star_max))
     return res
 
 
@@ -112,10 +119,10 @@ def _lag(a: np.ndarray, b: np.ndarray, dt: float, period: float) -> float:
     return float(lags[int(np.argmax(cc))] * dt / period)
 
 
-def _front_back(run_dir: Path, t0: float, T: float, dx: float) -> dict:
+def _front_back(run_dir: Path, t0: float, T: float, dx: float, t_star_max: float) -> dict:
     """Water above the plate's front (wave-side) and back halves, from the particle snapshots.
 
-    Per snapshot with 1 <= t* <= 6: the plate's top in columns dx wide is its highest plate
+    Per snapshot with 1 <= t* <= t_star_max: the plate's top in columns dx wide is its highest plate
     particle; fluid particles in a column above that top are water on the plate (area dx^2 each).
     Snapshots are a quarter period apart, so these are means over about 20 samples.
     """
@@ -127,7 +134,7 @@ def _front_back(run_dir: Path, t0: float, T: float, dx: float) -> dict:
         return {}
     front, back = [], []
     for t, name in series:
-        if not 1.0 <= (t - t0) / T <= 6.0:
+        if not 1.0 <= (t - t0) / T <= t_star_max:
             continue
         pos, data = read_vtu(run_dir / "snapshots" / name)
         kind = data["kind"]
@@ -208,12 +215,15 @@ def main(argv=None):
     ap.add_argument("--max-periods", type=float, default=None)
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "validation" / "plate")
     ap.add_argument("--analyse-only", action="store_true")
+    ap.add_argument("--t-star-max", type=float, default=6.0,
+                    help="end of the analysis window 1 <= t* <= T* (default 6; shorter, to compare "
+                    "runs that stopped early over a common window)")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
     a = ap.parse_args(argv)
     rows = []
     for name in a.cases:
         run_dir = a.out / name if a.analyse_only else run_case(name, a.dx, a.out, a.max_periods)
-        r = analyse(run_dir)
+        r = analyse(run_dir, a.t_star_max)
         a.figures.mkdir(parents=True, exist_ok=True)
         figures(run_dir, a.figures)
         rows.append(r)
@@ -224,7 +234,7 @@ def main(argv=None):
         T = "1.5" if "T1.5" in r["name"] else "1.2"
         p = PAPER[T]
         if "heave_amp" not in r:
-            print(f"| {r['name']} | {r['t_star_end']:.2f} | (window t* 1-6 not reached) |")
+            print(f"| {r['name']} | {r['t_star_end']:.2f} | (no whole period from t* = 1) |")
             continue
         print(f"| {r['name']} | {r['t_star_end']:.2f} | {r['heave_amp']:.3f} | {p['heave']} | "
               f"{r['pitch_range'][0]:+.1f} .. {r['pitch_range'][1]:+.1f} | {p['pitch']} | "
