@@ -273,9 +273,12 @@ def findings(rows: list[dict]) -> None:
                               f"{r['heave_range'][0]:+.3f} .. {r['heave_range'][1]:+.3f}", None))
                 lines.append((f"{r['name']}: pitch lags heave [periods]", "> 0",
                               f"{r['pitch_lag_periods']:+.2f}", r["pitch_lag_periods"] > 0))
-                lines.append((f"{r['name']}: dominant mode, a2 < 0 fraction", "a2, mostly negative",
-                              f"{r.get('dominant_mode')}, {r.get('a2_negative_fraction', np.nan):.2f}",
-                              r.get("dominant_mode") == "a2" and r.get("a2_negative_fraction", 0) > 0.5))
+                lo, hi = r.get("a2_extremes", (np.nan, np.nan))
+                lines.append((f"{r['name']}: dominant mode; a2 mean, extremes [m], time a2 < 0",
+                              "a2, mostly negative",
+                              f"{r.get('dominant_mode')}; {r.get('a2_mean', np.nan):+.4f}, {lo:+.4f} .. {hi:+.4f}, "
+                              f"{100 * r.get('a2_negative_fraction', np.nan):.0f} %",
+                              r.get("dominant_mode") == "a2" and r.get("a2_mean", 0) < 0))
                 lines.append((f"{r['name']}: water on front / back half [L/m]", "front > back",
                               f"{1e3 * r.get('overwash_front', np.nan):.2f} / {1e3 * r.get('overwash_back', np.nan):.2f}",
                               r.get("overwash_front", 0) > r.get("overwash_back", np.inf)))
