@@ -29,7 +29,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_CASES = ["plate_T1.5_E25MPa", "plate_T1.5_E2.5GPa", "plate_T1.2_E25MPa", "plate_T1.2_E2.5GPa"]
 PAPER = {  # ERRATA.md, "Figures the paper reports"
-    "1.5": dict(heave=0.12, pitch="-15 .. +16 deg", mode="2"),
+    "1.5": dict(heave=0.12, pitch="-15 .. +16 deg", pitch_range=(-15.0, 16.0), mode="2"),
     "1.2": dict(heave=0.08, pitch="mostly positive", mode="1 more evident, a2 changes sign"),
 }
 
@@ -65,38 +65,36 @@ def analyse(run_dir: Path, t_star_max: float = 6.0) -> dict:
     res = dict(name=run_dir.name, t_star_end=float(ts[-1]))
     if w.sum() < 10:
         return res
-    heave = ds.heave.values
+    heave, pitch = ds.heave.values, ds.pitch_deg.values
+    T, dt = float(ds.attrs["period"]), float(np.diff(ds.time.values).mean())
     # whole periods only: a period cut short by the end of the run would read too small
-    full = 0.9 * float(ds.attrs["period"]) / float(np.diff(ds.time.values).mean())
-    per = [heave[(ts >= k) & (ts < k + 1)] for k in range(1, int(np.ceil(t_star_max)))
-           if k + 1 <= t_star_max + 1e-9 and ((ts >= k) & (ts < k + 1)).sum() >= full]
+    periods = [(ts >= k) & (ts < k + 1) for k in range(1, int(np.floor(t_star_max + 1e-9)))]
+    per = [heave[m] for m in periods if m.sum() >= 0.9 * T / dt]
     if not per:
         return res
     res["heave_amp"] = float(np.mean([np.ptp(x) / 2 for x in per]))
     res["heave_range"] = (float(heave[w].min()), float(heave[w].max()))
-    res["pitch_range"] = (float(ds.pitch_deg.values[w].min()), float(ds.pitch_deg.values[w].max()))
+    res["pitch_range"] = (float(pitch[w].min()), float(pitch[w].max()))
     modes = [v for v in ds.data_vars if v.startswith("a") and v[1:].isdigit()]
     if modes:
         rms = {m: float(np.sqrt(np.mean(ds[m].values[w] ** 2))) for m in modes}
         res["dominant_mode"] = max(rms, key=rms.get)
         res["a2_rms"] = rms.get("a2", np.nan)
-        res["a2_mean"] = float(np.mean(ds["a2"].values[w])) if "a2" in ds else np.nan
-    res["overwash_mean"] = float(np.mean(ds.overwash_volume.values[w]))
-    res["wet_mean"] = float(np.mean(ds.wet_fraction.values[w]))
-    pitch = ds.pitch_deg.values
-    res["pitch_positive_fraction"] = float(np.mean(pitch[w] > 0))
-    res["pitch_lag_periods"] = _lag(heave[w], pitch[w], float(np.diff(ds.time.values).mean()),
-                                    float(ds.attrs["period"]))
-    res["heave_period"] = _dominant_period(heave[w], float(np.diff(ds.time.values).mean()))
-    if "a1" in ds:
-        res["a1_rms"] = float(np.sqrt(np.mean(ds.a1.values[w] ** 2)))
+        if "a1" in rms:
+            res["a1_rms"] = rms["a1"]
+    if "a2" in ds:
         a2 = ds.a2.values[w]
+        res["a2_mean"] = float(np.mean(a2))
         res["a2_negative_fraction"] = float(np.mean(a2 < 0))
         res["a2_extremes"] = (float(a2.min()), float(a2.max()))
-    full = np.nonzero(w & (ds.wet_fraction.values >= 1.0))[0]
-    res["first_submerged_t_star"] = float(ts[full[0]]) if len(full) else np.nan
-    res.update(_front_back(run_dir, float(ds.attrs["t0"]), float(ds.attrs["period"]), float(ds.attrs["dx"]),
-                           t_star_max))
+    res["overwash_mean"] = float(np.mean(ds.overwash_volume.values[w]))
+    res["wet_mean"] = float(np.mean(ds.wet_fraction.values[w]))
+    res["pitch_positive_fraction"] = float(np.mean(pitch[w] > 0))
+    res["pitch_lag_periods"] = _lag(heave[w], pitch[w], dt, T)
+    res["heave_period"] = _dominant_period(heave[w], dt)
+    submerged = np.nonzero(w & (ds.wet_fraction.values >= 1.0))[0]
+    res["first_submerged_t_star"] = float(ts[submerged[0]]) if len(submerged) else np.nan
+    res.update(_front_back(run_dir, float(ds.attrs["t0"]), T, float(ds.attrs["dx"]), t_star_max))
     return res
 
 
@@ -127,6 +125,7 @@ def _front_back(run_dir: Path, t0: float, T: float, dx: float, t_star_max: float
     Snapshots are a quarter period apart, so these are means over about 20 samples.
     """
     from overwash.io.vtk import read_pvd, read_vtu
+    from overwash.particles import FLUID, PLATE
 
     try:
         series = read_pvd(run_dir / "snapshots" / "particles.pvd")
@@ -138,8 +137,8 @@ def _front_back(run_dir: Path, t0: float, T: float, dx: float, t_star_max: float
             continue
         pos, data = read_vtu(run_dir / "snapshots" / name)
         kind = data["kind"]
-        plate = pos[kind == 3]
-        fluid = pos[kind == 0]
+        plate = pos[kind == PLATE]
+        fluid = pos[kind == FLUID]
         x0, x1, xc = plate[:, 0].min(), plate[:, 0].max(), plate[:, 0].mean()
         nb = max(1, int(round((x1 - x0) / dx)))
         col = lambda x: np.clip(((x - x0) / (x1 - x0) * nb).astype(int), 0, nb - 1)
@@ -163,6 +162,7 @@ def figures(run_dir: Path, figdir: Path) -> None:
     import xarray as xr
 
     from overwash.io.vtk import read_pvd, read_vtu
+    from overwash.particles import PLATE
 
     with xr.open_dataset(run_dir / "plate.nc") as ds:
         ds = ds.load()
@@ -197,9 +197,9 @@ def figures(run_dir: Path, figdir: Path) -> None:
         pos, data = read_vtu(run_dir / "snapshots" / series[i][1])
         near = (abs(pos[:, 0] - x_plate) < 1.5) & (pos[:, 1] > 0.6)
         speed = np.hypot(data["velocity"][near, 0], data["velocity"][near, 1])
-        sc = a.scatter(pos[near, 0], pos[near, 1], c=np.where(data["kind"][near] == 3, np.nan, speed),
+        sc = a.scatter(pos[near, 0], pos[near, 1], c=np.where(data["kind"][near] == PLATE, np.nan, speed),
                        s=1, cmap="viridis", vmin=0, vmax=1.0)
-        plate = data["kind"][near] == 3
+        plate = data["kind"][near] == PLATE
         a.scatter(pos[near][plate, 0], pos[near][plate, 1], s=1, color="red")
         a.set_aspect("equal")
         a.set_title(f"t* = {(times[i] - t0) / T:.2f}", fontsize=9)
@@ -253,7 +253,8 @@ def findings(rows: list[dict]) -> None:
     by = {r["name"]: r for r in rows if "heave_amp" in r}
     lines: list[tuple[str, str, str, bool | None]] = []  # None: shown, not judged
     amps_ok = []
-    for T, ref in (("1.5", 0.12), ("1.2", 0.08)):
+    for T in ("1.5", "1.2"):
+        ref = PAPER[T]["heave"]
         soft, stiff = by.get(f"plate_T{T}_E25MPa"), by.get(f"plate_T{T}_E2.5GPa")
         for r in (soft, stiff):
             if r is None:
@@ -265,10 +266,12 @@ def findings(rows: list[dict]) -> None:
                           abs(r["heave_period"] / float(T) - 1) < 0.1))
             if T == "1.5":
                 lo, hi = r["pitch_range"]
-                ok = abs((hi - lo) / 31.0 - 1) <= 0.2
+                plo, phi = PAPER[T]["pitch_range"]
+                span = (hi - lo) / (phi - plo)
+                ok = abs(span - 1) <= 0.2
                 amps_ok.append(ok)
-                lines.append((f"{r['name']}: pitch range [deg]", "-15 .. +16 (span 31)",
-                              f"{lo:+.1f} .. {hi:+.1f} (span {hi - lo:.1f}, {100 * ((hi - lo) / 31 - 1):+.0f} %)", ok))
+                lines.append((f"{r['name']}: pitch range [deg]", f"{plo:+.0f} .. {phi:+.0f} (span {phi - plo:.0f})",
+                              f"{lo:+.1f} .. {hi:+.1f} (span {hi - lo:.1f}, {100 * (span - 1):+.0f} %)", ok))
                 lines.append((f"{r['name']}: heave range [m]", "-0.10 .. +0.14",
                               f"{r['heave_range'][0]:+.3f} .. {r['heave_range'][1]:+.3f}", None))
                 lines.append((f"{r['name']}: pitch lags heave [periods]", "> 0",
