@@ -231,3 +231,27 @@ def test_invalid_parameters():
         ModalOscillators(1.0, 0.0, -1.0)
     with pytest.raises(ValueError):
         step_coefficients(1.0, 0.0, 1.0, -1e-3)
+
+
+def test_unresolved_mode_damping_stops_the_two_step_resonance():
+    """A mode with omega dt = pi has a period of two steps: the exact undamped step, fed a force
+    that flips sign every step (the particle force's step-to-step noise), grows without bound;
+    with the plate's damping of unresolved modes it stays at the quasi-static size. The damping
+    itself vanishes like (omega dt)^2 for a resolved mode."""
+    from overwash.bodies.plate import unresolved_damping
+
+    m, dt = 1.0, 1e-3
+    k = m * (math.pi / dt) ** 2
+    amplitudes = {}
+    for zeta_max in (0.0, 0.5):
+        zeta = float(unresolved_damping(np.array([k / m]), dt, zeta_max)[0])
+        coef = step_coefficients(m, 2.0 * zeta * math.sqrt(k * m), k, dt)
+        a, ad, peak = np.zeros(1), np.zeros(1), 0.0
+        for n in range(400):
+            a, ad = coef.zoh(a, ad, np.array([(-1.0) ** n]))
+            peak = max(peak, abs(float(a[0])))
+        amplitudes[zeta_max] = peak * k  # in units of the static deflection F/k
+    assert amplitudes[0.0] > 100.0
+    assert amplitudes[0.5] < 3.0
+    resolved = unresolved_damping(np.array([(0.01 / dt) ** 2]), dt, 0.5)[0]
+    assert resolved == pytest.approx(0.5 * 1e-4, rel=1e-3)

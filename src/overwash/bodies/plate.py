@@ -71,6 +71,20 @@ def initial_centre(case: Case, still_level: float) -> tuple[float, float]:
     return front + 0.5 * pl.length, bottom + 0.5 * pl.thickness
 
 
+def unresolved_damping(omega2: np.ndarray, dt: float, zeta_max: float) -> np.ndarray:
+    """Numerical damping ratio of wet modes (omega^2 = omega2) at step dt.
+
+    The exact step is undamped at any omega dt; a mode with omega dt near pi then has a period
+    of two steps and is driven at resonance by the step-to-step noise of the particle force
+    (free-surface flags, neighbour changes), which the stiff plate turned into a blow-up. The
+    fluid cannot resolve such a mode anyway (its response to the wave loads is quasi-static), so
+    it is damped, with zeta -> zeta_max for omega dt >> 1 and ~ zeta_max (omega dt)^2 for the
+    modes the step resolves (so the damping vanishes as dt -> 0, like generalised-alpha's).
+    """
+    x2 = np.maximum(omega2, 0.0) * dt * dt
+    return zeta_max * x2 / (1.0 + x2)
+
+
 class PlateBody:
     def __init__(self, case: Case, ref: np.ndarray, centre: tuple[float, float]):
         pl = case.geometry.plate
@@ -189,6 +203,7 @@ class PlateBody:
         T = Linv.T @ V  # q = T z
         Tinv = V.T @ L.T
         Cz = np.diag(V.T @ Linv @ np.diag(self.C) @ Linv.T @ V).clip(min=0.0)
+        Cz = Cz + 2.0 * unresolved_damping(lam, dt, self.spec.unresolved_mode_damping) * np.sqrt(lam)
         coef = step_coefficients(np.ones(self.n_dof), Cz, lam, dt)
         self._stepper = (dt, T, Tinv, V.T @ Linv, coef)
         return self._stepper[1:]

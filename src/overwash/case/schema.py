@@ -180,6 +180,12 @@ class Plate(_Strict):
     )
     surge_stiffness: Real = Field(0.0, ge=0, description="spring constant for surge = 'spring' [N/m per m width]")
     damping_ratio: Real = Field(0.0, ge=0, lt=1, description="structural damping ratio of each elastic mode")
+    unresolved_mode_damping: Real = Field(
+        0.5, ge=0, le=1,
+        description="numerical damping ratio that elastic modes too fast for the time step tend to: "
+        "zeta = value (w dt)^2 / (1 + (w dt)^2) for a wet mode of frequency w (0 = none; "
+        "negligible for modes the step resolves, see docs/numerics.md)",
+    )
     coupling: Literal["added_mass", "explicit"] = Field(
         "added_mass",
         description="'added_mass': the added-mass matrix from the pressure solve is moved to the "
