@@ -191,7 +191,12 @@ class Plate(_Strict):
         description="'added_mass': the added-mass matrix from the pressure solve is moved to the "
         "plate's side (stable for light plates); 'explicit': plain force exchange (diverges for light plates)",
     )
-    added_mass_interval: Int = Field(10, ge=1, description="steps between updates of the added-mass matrix")
+    added_mass_interval: Int = Field(10, ge=1, description="most steps between updates of the added-mass matrix")
+    added_mass_tolerance: Real = Field(
+        0.1, gt=0,
+        description="update the added-mass matrix sooner when its pressure-solve sensitivity B has "
+        "changed by more than this fraction (largest over the plate's degrees of freedom) since the last update",
+    )
 
     @model_validator(mode="after")
     def _spring(self) -> "Plate":

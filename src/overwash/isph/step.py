@@ -127,8 +127,10 @@ class ISPHStep:
         self._plate_P = np.zeros((nf, nd))
         self._lin_pressure = np.zeros(n)
         self._lin_acc = np.zeros((n, 2))
-        self._plate_steps = 0
+        self._plate_B_ref = np.zeros((nf, nd))  # B when M_a was last computed
+        self._plate_steps = 0  # since M_a was last computed
         self.added_mass_updates = 0
+        self.added_mass_change = 0.0
 
     def _plate_speed(self) -> float:
         if self.plate is None:
@@ -158,6 +160,17 @@ class ISPHStep:
                           self._plate_force)
         return generalised(self._plate_force, self._phi)
 
+    def _sensitivity_change(self) -> float:
+        """Largest relative change of the norm of a rigid-body column of B since M_a was
+        computed: when water runs on to or off the plate its added mass changes within a few
+        steps (by a third in ~10 steps as an end dives in), faster than a fixed refresh follows.
+        The norm follows the wetted length; single entries (and the elastic columns) change by
+        10-20 % a step as particles move past each other, which would trigger every step."""
+        rigid = slice(0, self.plate.i_pitch + 1)
+        ref = np.sqrt((self._plate_B_ref[:, rigid] ** 2).sum(axis=0))
+        now = np.sqrt((self._plate_B[:, rigid] ** 2).sum(axis=0))
+        return float(np.max(np.abs(now - ref) / np.maximum(ref, 1e-300), initial=0.0))
+
     def _update_added_mass(self, A, nbrs):
         pl, (a, b), p = self.plate, self.plate_range, self.p
         nf = p.n_fluid
@@ -179,9 +192,13 @@ class ISPHStep:
                             p.surface, self.rho_star, p.rho0, p.mass, self.h, self._phi,
                             self._plate_B)
             self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
-            if self._plate_steps % pl.spec.added_mass_interval == 0:
+            self._plate_steps += 1
+            self.added_mass_change = self._sensitivity_change()
+            if (self._plate_steps >= pl.spec.added_mass_interval
+                    or self.added_mass_change > pl.spec.added_mass_tolerance):
                 self._update_added_mass(A, nbrs)
-        self._plate_steps += 1
+                self._plate_B_ref[:] = self._plate_B
+                self._plate_steps = 0
         p.pressure[: p.n_fluid] = pres
         Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
         qd_old = pl.qd.copy()
