@@ -18,6 +18,7 @@ TABLES = [
     ("[geometry.fluid]", schema.FluidRegion, "water regions (array of tables)"),
     ("[geometry.wall]", schema.Wall, "fixed walls (array of tables)"),
     ("geometry.paddle", schema.Paddle, "the piston wave maker"),
+    ("geometry.plate", schema.Plate, "the floating elastic plate (Section 3.2 of the paper)"),
     ("time", schema.Time, "time control"),
     ("solver", schema.Solver, "the ISPH solver"),
     ("output", schema.Output, "probes and snapshots"),
@@ -28,7 +29,8 @@ def _type_name(annotation) -> str:
     text = str(annotation)
     for junk in ("typing.", "pathlib.", "overwash.case.schema.", "<class '", "'>"):
         text = text.replace(junk, "")
-    return text.replace("Annotated[", "").split(", Strict")[0].split(", FieldInfo")[0]
+    text = text.replace("Annotated[", "").split(", Strict")[0].split(", FieldInfo")[0]
+    return text + "]" * (text.count("[") - text.count("]"))  # Optional[Annotated[..]] cut above
 
 
 def reference() -> str:

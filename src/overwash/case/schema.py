@@ -194,8 +194,9 @@ class Plate(_Strict):
     added_mass_interval: Int = Field(10, ge=1, description="most steps between updates of the added-mass matrix")
     added_mass_tolerance: Real = Field(
         0.1, gt=0,
-        description="update the added-mass matrix sooner when its pressure-solve sensitivity B has "
-        "changed by more than this fraction (largest over the plate's degrees of freedom) since the last update",
+        description="update the added-mass matrix sooner when the wetted plate has changed: when the "
+        "norm of a rigid-body column of the pressure solve's sensitivity B has changed by more than "
+        "this fraction since the last update",
     )
 
     @model_validator(mode="after")

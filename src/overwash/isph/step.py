@@ -127,7 +127,7 @@ class ISPHStep:
         self._plate_P = np.zeros((nf, nd))
         self._lin_pressure = np.zeros(n)
         self._lin_acc = np.zeros((n, 2))
-        self._plate_B_ref = np.zeros((nf, nd))  # B when M_a was last computed
+        self._plate_B_norm_ref = np.zeros(nd)  # column norms of B when M_a was last computed
         self._plate_steps = 0  # since M_a was last computed
         self.added_mass_updates = 0
         self.added_mass_change = 0.0
@@ -167,7 +167,7 @@ class ISPHStep:
         The norm follows the wetted length; single entries (and the elastic columns) change by
         10-20 % a step as particles move past each other, which would trigger every step."""
         rigid = slice(0, self.plate.i_pitch + 1)
-        ref = np.sqrt((self._plate_B_ref[:, rigid] ** 2).sum(axis=0))
+        ref = self._plate_B_norm_ref[rigid]
         now = np.sqrt((self._plate_B[:, rigid] ** 2).sum(axis=0))
         return float(np.max(np.abs(now - ref) / np.maximum(ref, 1e-300), initial=0.0))
 
@@ -197,7 +197,7 @@ class ISPHStep:
             if (self._plate_steps >= pl.spec.added_mass_interval
                     or self.added_mass_change > pl.spec.added_mass_tolerance):
                 self._update_added_mass(A, nbrs)
-                self._plate_B_ref[:] = self._plate_B
+                self._plate_B_norm_ref[:] = np.sqrt((self._plate_B ** 2).sum(axis=0))
                 self._plate_steps = 0
         p.pressure[: p.n_fluid] = pres
         Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
