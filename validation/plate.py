@@ -62,7 +62,7 @@ def analyse(run_dir: Path, t_star_max: float = 6.0) -> dict:
         ds = ds.load()
     ts = ds.t_star.values
     w = (ts >= 1.0) & (ts <= t_star_max)
-    res = dict(name=run_dir.name, t_star_end=float(ts[-1]))
+    res = dict(name=run_dir.name, t_star_end=float(ts[-1]), dx=float(ds.attrs["dx"]))
     if w.sum() < 10:
         return res
     heave, pitch = ds.heave.values, ds.pitch_deg.values
@@ -219,6 +219,9 @@ def main(argv=None):
                     help="end of the analysis window 1 <= t* <= T* (default 6; shorter, to compare "
                     "runs that stopped early over a common window)")
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures")
+    ap.add_argument("--compare-out", type=Path, default=None,
+                    help="also analyse the same cases in this run folder (e.g. another dx) and print "
+                    "the two side by side (the resolution study)")
     a = ap.parse_args(argv)
     rows = []
     for name in a.cases:
@@ -241,7 +244,35 @@ def main(argv=None):
               f"{r.get('dominant_mode', '-')} | {p['mode']} | {r.get('a2_rms', np.nan):.4f} | "
               f"{1e3 * r['overwash_mean']:.2f} | {r['wet_mean']:.2f} |")
     findings(rows)
+    if a.compare_out is not None:
+        compare(rows, [analyse(a.compare_out / name, a.t_star_max) for name in a.cases])
     return 0
+
+
+COMPARED = [("heave amplitude [m]", lambda r: r["heave_amp"]),
+            ("pitch min [deg]", lambda r: r["pitch_range"][0]),
+            ("pitch max [deg]", lambda r: r["pitch_range"][1]),
+            ("heave period / T", lambda r: r["heave_period"] / (1.5 if "T1.5" in r["name"] else 1.2)),
+            ("a1 rms [m]", lambda r: r.get("a1_rms", np.nan)),
+            ("a2 rms [m]", lambda r: r.get("a2_rms", np.nan)),
+            ("a2 mean [m]", lambda r: r.get("a2_mean", np.nan)),
+            ("water on plate, mean [L/m]", lambda r: 1e3 * r["overwash_mean"]),
+            ("wet fraction, mean", lambda r: r["wet_mean"])]
+
+
+def compare(rows: list[dict], others: list[dict]) -> None:
+    """Each case's measures in the main run folder beside those in the second (two resolutions)."""
+    for r, o in zip(rows, others):
+        if "heave_amp" not in r or "heave_amp" not in o:
+            print(f"{r['name']}: no whole period in one of the two runs, not compared")
+            continue
+        print()
+        print(f"| {r['name']} | dx = {r.get('dx', '?')} m | dx = {o.get('dx', '?')} m | change |")
+        print("|---|---|---|---|")
+        for what, get in COMPARED:
+            x, y = get(r), get(o)
+            change = f"{100 * (y / x - 1):+.0f} %" if x and np.isfinite(x) and np.isfinite(y) else "-"
+            print(f"| {what} | {x:.4g} | {y:.4g} | {change} |")
 
 
 def _rel(x: float, ref: float) -> str:
