@@ -312,7 +312,9 @@ def findings(rows: list[dict]) -> None:
                               "a2, mostly negative",
                               f"{r.get('dominant_mode')}; {r.get('a2_mean', np.nan):+.4f}, {lo:+.4f} .. {hi:+.4f}, "
                               f"{100 * r.get('a2_negative_fraction', np.nan):.0f} %",
-                              r.get("dominant_mode") == "a2" and r.get("a2_mean", 0) < 0))
+                              # a mean within a tenth of the rms is no sign either way
+                              r.get("dominant_mode") == "a2"
+                              and r.get("a2_mean", 0) < -0.1 * r.get("a2_rms", np.inf)))
                 lines.append((f"{r['name']}: water on front / back half [L/m]", "front > back",
                               f"{1e3 * r.get('overwash_front', np.nan):.2f} / {1e3 * r.get('overwash_back', np.nan):.2f}",
                               r.get("overwash_front", 0) > r.get("overwash_back", np.inf)))
