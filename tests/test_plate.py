@@ -167,3 +167,13 @@ def test_interface_factor_tends_to_one_as_the_kernel_widens():
     assert 1.0 < f15 < f12 and f15 - 1.0 < 1e-3
     # scale-free: only h / dx matters
     assert abs(interface_factor(1.2, 1.0, KERNEL_IDS["sinc5"]) - f12) < 1e-12
+
+
+def test_added_mass_is_not_refreshed_early_at_rest(tmp_path):
+    # the early refresh follows the wetted length (norms of B's rigid-body columns); a plate
+    # held in still water keeps its wetted length, so after the first step's refresh nothing
+    # may trigger another (each costs n_dof extra pressure solves)
+    sim, _ = run(tmp_path, 0.3, plate="fixed = true\nadded_mass_interval = 100000")
+    assert sim.iteration > 100
+    assert sim.step.added_mass_updates == 1
+    assert sim.step.added_mass_change < sim.case.geometry.plate.added_mass_tolerance
