@@ -62,7 +62,8 @@ def analyse(run_dir: Path, t_star_max: float = 6.0) -> dict:
         ds = ds.load()
     ts = ds.t_star.values
     w = (ts >= 1.0) & (ts <= t_star_max)
-    res = dict(name=run_dir.name, t_star_end=float(ts[-1]), dx=float(ds.attrs["dx"]))
+    res = dict(name=run_dir.name, t_star_end=float(ts[-1]), dx=float(ds.attrs["dx"]),
+               period=float(ds.attrs["period"]))
     if w.sum() < 10:
         return res
     heave, pitch = ds.heave.values, ds.pitch_deg.values
@@ -252,7 +253,7 @@ def main(argv=None):
 COMPARED = [("heave amplitude [m]", lambda r: r["heave_amp"]),
             ("pitch min [deg]", lambda r: r["pitch_range"][0]),
             ("pitch max [deg]", lambda r: r["pitch_range"][1]),
-            ("heave period / T", lambda r: r["heave_period"] / (1.5 if "T1.5" in r["name"] else 1.2)),
+            ("heave period / T", lambda r: r["heave_period"] / r["period"]),
             ("a1 rms [m]", lambda r: r.get("a1_rms", np.nan)),
             ("a2 rms [m]", lambda r: r.get("a2_rms", np.nan)),
             ("a2 mean [m]", lambda r: r.get("a2_mean", np.nan)),

@@ -160,7 +160,7 @@ class ISPHStep:
                           self._plate_force)
         return generalised(self._plate_force, self._phi)
 
-    def _sensitivity_change(self) -> float:
+    def _sensitivity_change(self, norms: np.ndarray) -> float:
         """Largest relative change of the norm of a rigid-body column of B since M_a was
         computed: when water runs on to or off the plate its added mass changes within a few
         steps (by a third in ~10 steps as an end dives in), faster than a fixed refresh follows.
@@ -168,8 +168,7 @@ class ISPHStep:
         10-20 % a step as particles move past each other, which would trigger every step."""
         rigid = slice(0, self.plate.i_pitch + 1)
         ref = self._plate_B_norm_ref[rigid]
-        now = np.sqrt((self._plate_B[:, rigid] ** 2).sum(axis=0))
-        return float(np.max(np.abs(now - ref) / np.maximum(ref, 1e-300), initial=0.0))
+        return float(np.max(np.abs(norms[rigid] - ref) / np.maximum(ref, 1e-300), initial=0.0))
 
     def _update_added_mass(self, A, nbrs):
         pl, (a, b), p = self.plate, self.plate_range, self.p
@@ -193,11 +192,12 @@ class ISPHStep:
                             self._plate_B)
             self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
             self._plate_steps += 1
-            self.added_mass_change = self._sensitivity_change()
+            norms = np.sqrt((self._plate_B ** 2).sum(axis=0))
+            self.added_mass_change = self._sensitivity_change(norms)
             if (self._plate_steps >= pl.spec.added_mass_interval
                     or self.added_mass_change > pl.spec.added_mass_tolerance):
                 self._update_added_mass(A, nbrs)
-                self._plate_B_norm_ref[:] = np.sqrt((self._plate_B ** 2).sum(axis=0))
+                self._plate_B_norm_ref[:] = norms
                 self._plate_steps = 0
         p.pressure[: p.n_fluid] = pres
         Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
