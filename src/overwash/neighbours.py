@@ -38,7 +38,17 @@ def _bin(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of, order, cell_start):
 
 
 @njit(parallel=True, cache=True)
-def _count(pos, radius2, ncx, ncy, cell_of, order, cell_start, counts):
+def _gather_sorted(pos, order, pos_sorted):
+    """Positions in cell order: the pair loops below then read each cell's particles from
+    contiguous memory instead of gathering them through `order`."""
+    for s in prange(len(order)):
+        j = order[s]
+        pos_sorted[s, 0] = pos[j, 0]
+        pos_sorted[s, 1] = pos[j, 1]
+
+
+@njit(parallel=True, cache=True)
+def _count(pos, pos_sorted, radius2, ncx, ncy, cell_of, cell_start, counts):
     n = pos.shape[0]
     for i in prange(n):
         c = cell_of[i]
@@ -48,19 +58,19 @@ def _count(pos, radius2, ncx, ncy, cell_of, order, cell_start, counts):
         yi = pos[i, 1]
         k = 0
         for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                cc = oy * ncx + ox
-                for s in range(cell_start[cc], cell_start[cc + 1]):
-                    j = order[s]
-                    dx = xi - pos[j, 0]
-                    dy = yi - pos[j, 1]
-                    if dx * dx + dy * dy < radius2:
-                        k += 1
+            lo = cell_start[oy * ncx + max(cx - 1, 0)]
+            hi = cell_start[oy * ncx + min(cx + 2, ncx)]
+            # the three cells of a row are consecutive in cell order: one contiguous range
+            for s in range(lo, hi):
+                dx = xi - pos_sorted[s, 0]
+                dy = yi - pos_sorted[s, 1]
+                if dx * dx + dy * dy < radius2:
+                    k += 1
         counts[i] = k
 
 
 @njit(parallel=True, cache=True)
-def _fill(pos, radius2, ncx, ncy, cell_of, order, cell_start, offsets, indices):
+def _fill(pos, pos_sorted, radius2, ncx, ncy, cell_of, order, cell_start, offsets, indices):
     n = pos.shape[0]
     for i in prange(n):
         c = cell_of[i]
@@ -70,15 +80,14 @@ def _fill(pos, radius2, ncx, ncy, cell_of, order, cell_start, offsets, indices):
         yi = pos[i, 1]
         k = offsets[i]
         for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            for ox in range(max(cx - 1, 0), min(cx + 2, ncx)):
-                cc = oy * ncx + ox
-                for s in range(cell_start[cc], cell_start[cc + 1]):
-                    j = order[s]
-                    dx = xi - pos[j, 0]
-                    dy = yi - pos[j, 1]
-                    if dx * dx + dy * dy < radius2:
-                        indices[k] = j
-                        k += 1
+            lo = cell_start[oy * ncx + max(cx - 1, 0)]
+            hi = cell_start[oy * ncx + min(cx + 2, ncx)]
+            for s in range(lo, hi):
+                dx = xi - pos_sorted[s, 0]
+                dy = yi - pos_sorted[s, 1]
+                if dx * dx + dy * dy < radius2:
+                    indices[k] = order[s]
+                    k += 1
 
 
 @dataclass
@@ -110,6 +119,7 @@ class CellGrid:
         self.cell_start = np.empty(self.ncx * self.ncy + 1, dtype=np.int64)
         self.counts = np.empty(n, dtype=np.int64)
         self.offsets = np.empty(n + 1, dtype=np.int64)
+        self.pos_sorted = np.empty((n, 2))
 
     def build(self, pos: np.ndarray, radius: float) -> NeighbourList:
         if radius > self.cell_size * (1 + 1e-12):
@@ -119,16 +129,18 @@ class CellGrid:
             self._alloc(n)
         _bin(pos, self.xmin, self.ymin, 1.0 / self.cell_size, self.ncx, self.ncy,
              self.cell_of, self.order, self.cell_start)
+        _gather_sorted(pos, self.order, self.pos_sorted)
         r2 = radius * radius
-        _count(pos, r2, self.ncx, self.ncy, self.cell_of, self.order, self.cell_start, self.counts)
+        _count(pos, self.pos_sorted, r2, self.ncx, self.ncy, self.cell_of, self.cell_start,
+               self.counts)
         self.offsets[0] = 0
         np.cumsum(self.counts, out=self.offsets[1:])
         total = int(self.offsets[-1])
         if len(self._indices) < total:
             # grow with headroom so that the list is not reallocated every step
             self._indices = np.empty(int(total * 1.2) + 16, dtype=np.int32)
-        _fill(pos, r2, self.ncx, self.ncy, self.cell_of, self.order, self.cell_start,
-              self.offsets, self._indices)
+        _fill(pos, self.pos_sorted, r2, self.ncx, self.ncy, self.cell_of, self.order,
+              self.cell_start, self.offsets, self._indices)
         return NeighbourList(self.offsets, self._indices[:total], radius)
 
 

@@ -114,6 +114,15 @@ def _cg_direction(p, z, beta):
 
 
 @njit(parallel=True, cache=True)
+def _dense_matvec(M, x, y):
+    for i in prange(M.shape[0]):
+        s = 0.0
+        for k in range(M.shape[1]):
+            s += M[i, k] * x[k]
+        y[i] = s
+
+
+@njit(parallel=True, cache=True)
 def _smoother_arrays(indptr, cols, vals, vals_out, inv_diag):
     for i in prange(len(indptr) - 1):
         d = 0.0
@@ -165,10 +174,13 @@ class VCycle:
         self.levels = [_Level(l.A, l.P, l.R, dtype) for l in lv[:-1]]
         self._fine_source = lv[0].A
         Ac = lv[-1].A.toarray().astype(np.float64)
+        # The coarsest system (<= max_coarse = 500 unknowns) is solved by a product with its
+        # inverse, formed once per hierarchy: scipy's cho_solve cost 0.23 ms a call (its
+        # checks and a serial triangular solve), a fifth of a V-cycle at 10^4 particles.
         try:
-            self._coarse = ("chol", sla.cho_factor(Ac))
+            self._coarse_inverse = sla.cho_solve(sla.cho_factor(Ac), np.eye(len(Ac)))
         except np.linalg.LinAlgError:
-            self._coarse = ("pinv", np.linalg.pinv(Ac))
+            self._coarse_inverse = np.linalg.pinv(Ac)
 
     def set_fine_operator(self, A):
         """Smooth the finest level with A, the matrix being solved, while the coarse levels stay
@@ -180,9 +192,9 @@ class VCycle:
         self._fine_source = A
 
     def _coarse_solve(self, b):
-        kind, f = self._coarse
-        b64 = b.astype(np.float64)
-        return sla.cho_solve(f, b64) if kind == "chol" else f @ b64
+        out = np.empty(len(b))
+        _dense_matvec(self._coarse_inverse, b.astype(np.float64), out)  # one dtype: vectorised
+        return out
 
     def apply(self, r, out):
         """out = M r (float64 in and out)."""
