@@ -77,6 +77,31 @@ def _hybrid_gs(indptr, cols, vals, inv_diag, b, x, x_old, n_blocks, forward):
 
 
 @njit(parallel=True, cache=True)
+def _hybrid_gs_from_zero(indptr, cols, vals, inv_diag, b, x, n_blocks):
+    """The forward sweep of _hybrid_gs from x = 0 (the V-cycle's pre-smoothing): only the
+    rows already swept in the same block hold non-zero values, so the others are not read
+    and x needs neither zeroing nor a copy first. The same arithmetic as _hybrid_gs on x = 0."""
+    n = len(b)
+    size = (n + n_blocks - 1) // n_blocks
+    for blk in prange(n_blocks):
+        lo = blk * size
+        hi = min(n, lo + size)
+        for i in range(lo, hi):
+            s = b[i]
+            for k in range(indptr[i], indptr[i + 1]):
+                j = cols[k]
+                if lo <= j < i:
+                    s -= vals[k] * x[j]
+            x[i] = s * inv_diag[i]
+
+
+@njit(parallel=True, cache=True)
+def _scale_into(src, factor, dst):
+    for i in prange(len(src)):
+        dst[i] = src[i] * factor
+
+
+@njit(parallel=True, cache=True)
 def _dot(a, b):
     # fixed blocks summed in order: the same sum with any thread count (a prange reduction
     # would depend on how the iterations were split)
@@ -207,15 +232,13 @@ class VCycle:
         if not np.isfinite(scale) or scale == 0.0:
             out[:] = r * 0.0 if scale == 0.0 else np.nan
             return
-        L0.b[:] = r / scale
+        _scale_into(r, 1.0 / scale, L0.b)
         self._cycle(0)
-        out[:] = L0.x
-        out *= scale
+        _scale_into(L0.x, scale, out)
 
     def _cycle(self, k):
         L = self.levels[k]
-        L.x[:] = 0.0
-        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, True)
+        _hybrid_gs_from_zero(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.blocks)
         _residual(L.indptr, L.cols, L.vals, L.x, L.b, L.r)
         ri, rc, rv = L.R
         if k + 1 < len(self.levels):
