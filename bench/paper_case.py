@@ -73,8 +73,8 @@ def main(argv=None):
         rec = []  # (t_end, dt, PPE iterations, step wall time)
         advance = sim.step.advance
 
-        def recording_advance(t, dt):
-            s = advance(t, dt)
+        def recording_advance(t, dt, **kw):
+            s = advance(t, dt, **kw)
             rec.append((t + dt, dt, s.iterations, s.timings.get("total", np.nan)))
             return s
 

@@ -325,9 +325,10 @@ class Simulation:
                     self._on_signal()
                 dt, limit = self.step.stable_dt()
                 self.guards.check_dt(dt, limit, self.t, self.iteration)
+                dt_stable = dt
                 dt = min(dt, end - self.t)
                 try:
-                    stats = self.step.advance(self.t, dt)
+                    stats = self.step.advance(self.t, dt, dt_ref=dt_stable)
                 except PressureSolveError as exc:
                     self.guards.state = "pressure solve failed"
                     raise RunStopped(f"{exc} at t = {self.t:.6g} s, step {self.iteration}",

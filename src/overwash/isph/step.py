@@ -223,7 +223,9 @@ class ISPHStep:
                          t.force_number, t.max_dt, self.wave_limit)
 
     # -- the step ---------------------------------------------------------------------------
-    def advance(self, t: float, dt: float) -> StepStats:
+    def advance(self, t: float, dt: float, dt_ref: float | None = None) -> StepStats:
+        """One step of length dt. dt_ref: the stable step that dt was cut from (to land on
+        an end time); the density relaxation is scaled to it, see below."""
         p, nf, h, kid = self.p, self.p.n_fluid, self.h, self.kernel_id
         s = self.case.solver
         vol, mass, rho0 = p.volume, p.mass, p.rho0
@@ -259,9 +261,15 @@ class ISPHStep:
         tm["predictor"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
+        # The relaxation source gamma (1 - V sum W) / dt^2 gives a velocity correction
+        # ~ gamma (1 - V sum W) h / dt: a step cut short (the last one before an end time)
+        # kicked the water by 1/dt (a step 100 times shorter than the stable one gave
+        # pressures of 10^8 Pa in the dam break). Taken as gamma (1 - V sum W) / (dt dt_ref)
+        # it is the same on a normal step and bounded on a short one.
+        relaxation = s.density_relaxation * (dt / max(dt, dt_ref) if dt_ref else 1.0)
         A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
                         self.g, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
-                        s.density_relaxation,
+                        relaxation,
                         surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
                         if s.surface_pressure == "offset" else None,
                         band=(s.free_surface_threshold, s.free_surface_band)
