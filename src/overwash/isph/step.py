@@ -263,9 +263,10 @@ class ISPHStep:
         t2 = time.perf_counter()
         # The relaxation source gamma (1 - V sum W) / dt^2 gives a velocity correction
         # ~ gamma (1 - V sum W) h / dt: a step cut short (the last one before an end time)
-        # kicked the water by 1/dt (a step 100 times shorter than the stable one gave
-        # pressures of 10^8 Pa in the dam break). Taken as gamma (1 - V sum W) / (dt dt_ref)
-        # it is the same on a normal step and bounded on a short one.
+        # kicked the water by 1/dt (the dam break at dx = 0.02 m, continued after such a
+        # step: dt fell 30-fold, median pressure 1.7e8 Pa). Taken as
+        # gamma (1 - V sum W) / (dt dt_ref) it is the same on a normal step and bounded on a
+        # short one (tests/test_step.py).
         relaxation = s.density_relaxation * (dt / max(dt, dt_ref) if dt_ref else 1.0)
         A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
                         self.g, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
