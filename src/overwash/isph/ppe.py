@@ -356,7 +356,11 @@ class PressureSolver:
             self._ml = pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric",
                                                          max_coarse=500, smooth="energy")
             self._vcycle = VCycle(self._ml)
-            self._ml_source = A
+            # the sorted copy, which pyamg keeps as its finest level anyway: keeping the
+            # assembled matrix instead held a second full matrix (and its float32 copy) alive
+            # until the next rebuild, 0.3 kB a particle; a hierarchy rebuilt from the sorted
+            # copy is the same (sorting it again changes nothing)
+            self._ml_source = A_sorted
         finally:
             np.random.set_state(state)
         self.setups += 1
