@@ -445,3 +445,21 @@ def test_pairs_in_the_skin_leave_no_matrix_entries():
     assert A1.nnz == A0.nnz and np.all(A1.data != 0.0)
     assert abs(A1.sorted_indices() - A0.sorted_indices()).max() <= 1e-12 * abs(A0).max()
     assert np.allclose(b1, b0, rtol=1e-12, atol=1e-9 * np.abs(b0).max())
+
+
+def test_last_resort_pyamg_cycle_solves(monkeypatch):
+    """_fallback's second resort, pyamg's own serial cycle, on a float64 hierarchy of its own
+    (the kept one is float32): reached when the Numba-cycle CG fails; solves to tolerance."""
+    import pyamg
+
+    A = pyamg.gallery.poisson((40, 40), format="csr")
+    b = np.random.default_rng(5).standard_normal(A.shape[0])
+    solver = PressureSolver("amg", 1e-6)
+    monkeypatch.setattr(solver, "_amg_cg", lambda A, b, x0: (b * np.nan, 0, np.nan))
+
+    def no_direct_solve(*args, **kwargs):
+        raise AssertionError("the direct solve is the third resort")
+
+    monkeypatch.setattr(ppe.spla, "spsolve", no_direct_solve)
+    x, res = solver._fallback(A, b)
+    assert res <= 1e-6 and np.linalg.norm(A @ x - b) <= 1e-6 * np.linalg.norm(b)

@@ -352,7 +352,11 @@ class PressureSolver:
             # energy-minimising prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's
             # systems at dx = 0.01 m (62,500 unknowns), with a cheaper setup (docs/performance.md)
             # pyamg wants canonical CSR; the assembled rows are in neighbour-list order
-            A_sorted = A.sorted_indices() if not A.has_sorted_indices else A
+            # and the setup runs in float32, as the cycle does: the same levels and the same
+            # iterations on the wave basin's systems, a quarter less setup time, and less of
+            # the setup's transient memory, the peak of a run (docs/performance.md)
+            A_sorted = A.astype(np.float32)  # a copy (indices too), sorted in place
+            A_sorted.sort_indices()
             self._ml = pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric",
                                                          max_coarse=500, smooth="energy")
             self._vcycle = VCycle(self._ml)
@@ -459,7 +463,11 @@ class PressureSolver:
                 return x, res
             # a true (serial, symmetric) Gauss-Seidel smoother, should the block-parallel one
             # fail on an unusual matrix (multigrid.sweep_blocks)
-            x, it, res = self._cg(A, b, np.zeros_like(b), self._ml.aspreconditioner(cycle="V"))
+            import pyamg
+
+            ml64 = pyamg.smoothed_aggregation_solver(A.sorted_indices(), symmetry="symmetric",
+                                                     max_coarse=500, smooth="energy")
+            x, it, res = self._cg(A, b, np.zeros_like(b), ml64.aspreconditioner(cycle="V"))
             if np.isfinite(res) and res <= self.tolerance:
                 return x, res
         try:
