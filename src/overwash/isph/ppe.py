@@ -13,10 +13,10 @@ here (dimensional consistency, and Eq. 22 then carries dt).
 
 Solvers:
 - "amg": CG preconditioned by a V-cycle on a pyamg smoothed-aggregation hierarchy
-  (energy-minimising prolongation smoothing), the cycle run in Numba (multigrid.py); the
-  hierarchy is kept
-  across steps (the system size is fixed, the operator changes slowly) and rebuilt once the
-  iteration count exceeds `rebuild_factor` times the count seen right after a rebuild.
+  (energy-minimising prolongation smoothing, built and run in float32), the cycle run in
+  Numba (multigrid.py); the hierarchy is kept across steps (the system size is fixed, the
+  operator changes slowly) and rebuilt once the iteration count exceeds `rebuild_factor`
+  times the count seen right after a rebuild.
 - "jacobi_cg": CG with a diagonal preconditioner.
 - "jacobi": the paper's point iteration (Eq. 20), warm-started, to the same tolerance.
 All start from the last pressure.
@@ -287,6 +287,16 @@ def _jacobi_sweep(indptr, cols, vals, rhs, p, p_new):
         p_new[i] = s / diag
 
 
+def _smoothed_aggregation(A_sorted):
+    """pyamg's smoothed-aggregation hierarchy as the solver uses it. Energy-minimising
+    prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's systems at dx = 0.01 m
+    (62,500 unknowns), with a cheaper setup (docs/performance.md)."""
+    import pyamg
+
+    return pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric", max_coarse=500,
+                                             smooth="energy")
+
+
 class PressureSolveError(RuntimeError):
     """The pressure solve did not converge."""
 
@@ -341,29 +351,24 @@ class PressureSolver:
         self.setups = int(st["setups"])
 
     def _hierarchy(self, A):
-        import pyamg
-
         # pyamg estimates spectral radii from a random start vector drawn from numpy's global
         # generator; a fixed seed (and the caller's state restored) keeps runs reproducible
         # bit for bit, which restart and regression tests rely on
         state = np.random.get_state()
         np.random.seed(12345)
         try:
-            # energy-minimising prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's
-            # systems at dx = 0.01 m (62,500 unknowns), with a cheaper setup (docs/performance.md)
-            # pyamg wants canonical CSR; the assembled rows are in neighbour-list order
-            # and the setup runs in float32, as the cycle does: the same levels and the same
+            # pyamg wants canonical CSR; the assembled rows are in neighbour-list order.
+            # The setup runs in float32, as the cycle does: the same levels and the same
             # iterations on the wave basin's systems, a quarter less setup time, and less of
             # the setup's transient memory, the peak of a run (docs/performance.md)
             A_sorted = A.astype(np.float32)  # a copy (indices too), sorted in place
             A_sorted.sort_indices()
-            self._ml = pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric",
-                                                         max_coarse=500, smooth="energy")
+            self._ml = _smoothed_aggregation(A_sorted)
             self._vcycle = VCycle(self._ml)
             # the sorted copy, which pyamg keeps as its finest level anyway: keeping the
-            # assembled matrix instead held a second full matrix (and its float32 copy) alive
-            # until the next rebuild, 0.3 kB a particle; a hierarchy rebuilt from the sorted
-            # copy is the same (sorting it again changes nothing)
+            # assembled matrix instead held a second full matrix alive until the next rebuild
+            # (at 10^6 particles 2438 against 2380 bytes a particle); a hierarchy rebuilt
+            # from the sorted copy is the same (sorting it again changes nothing)
             self._ml_source = A_sorted
         finally:
             np.random.set_state(state)
@@ -463,10 +468,8 @@ class PressureSolver:
                 return x, res
             # a true (serial, symmetric) Gauss-Seidel smoother, should the block-parallel one
             # fail on an unusual matrix (multigrid.sweep_blocks)
-            import pyamg
-
-            ml64 = pyamg.smoothed_aggregation_solver(A.sorted_indices(), symmetry="symmetric",
-                                                     max_coarse=500, smooth="energy")
+            # (pyamg's cycle needs the hierarchy in the vectors' dtype: a float64 one of its own)
+            ml64 = _smoothed_aggregation(A.sorted_indices())
             x, it, res = self._cg(A, b, np.zeros_like(b), ml64.aspreconditioner(cycle="V"))
             if np.isfinite(res) and res <= self.tolerance:
                 return x, res
