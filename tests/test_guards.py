@@ -102,3 +102,36 @@ def test_escaped_particles_are_removed_and_frozen(tmp_path):
     with pytest.raises(RunStopped) as info:
         sim.run()
     assert info.value.exit_code == 4 and "left the domain" in str(info.value)
+
+
+def test_unexpected_error_in_a_step_stops_like_a_guard(tmp_path, monkeypatch):
+    """An exception that no guard anticipates (a bug; in the 5 mm plate run a NaN coarse level
+    of the multigrid setup) stops the run with one line and exit status 6, writes the time
+    series and status.json, and leaves the traceback in run.log."""
+    from overwash.case import load_case
+    from overwash.guards import EXIT_INTERNAL, RunStopped
+    from overwash.simulation import Simulation
+
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "1")
+    out = tmp_path / "run"
+    sim = Simulation(load_case(_case(tmp_path, jerk=False)), out, progress=False)
+    real = sim.step.advance
+    calls = []
+
+    def fails_at_step_40(t, dt, dt_ref=None):
+        calls.append(t)
+        if len(calls) == 41:
+            raise ValueError("array must not contain infs or NaNs")
+        return real(t, dt, dt_ref=dt_ref)
+
+    monkeypatch.setattr(sim.step, "advance", fails_at_step_40)
+    with pytest.raises(RunStopped) as info:
+        sim.run()
+    assert info.value.exit_code == EXIT_INTERNAL == 6
+    msg = str(info.value)
+    assert "step 40" in msg and "ValueError" in msg and "run.log" in msg
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "stopped" and status["exit_code"] == 6
+    with xr.open_dataset(out / "timeseries.nc") as ds:
+        assert float(ds["time"][-1]) == pytest.approx(40 * 0.002, abs=1e-9)
+    assert "Traceback" in (out / "run.log").read_text()

@@ -463,3 +463,29 @@ def test_last_resort_pyamg_cycle_solves(monkeypatch):
     monkeypatch.setattr(ppe.spla, "spsolve", no_direct_solve)
     x, res = solver._fallback(A, b)
     assert res <= 1e-6 and np.linalg.norm(A @ x - b) <= 1e-6 * np.linalg.norm(b)
+
+
+def test_float32_setup_that_breaks_falls_back_to_float64(monkeypatch):
+    """A float32 multigrid setup with a non-finite level (as pyamg's energy smoother gave in the
+    5 mm plate run at t = 2.3 s: an inverse that overflowed float32) is redone in float64, and
+    the solve converges with it instead of the V-cycle's coarse solve failing on NaN."""
+    import pyamg
+
+    A = pyamg.gallery.poisson((40, 40), format="csr")
+    b = np.random.default_rng(6).standard_normal(A.shape[0])
+    real = ppe._smoothed_aggregation
+    dtypes = []
+
+    def breaks_in_float32(A_sorted):
+        ml = real(A_sorted)
+        dtypes.append(A_sorted.dtype)
+        if A_sorted.dtype == np.float32:
+            ml.levels[0].P.data[0] = np.inf
+        return ml
+
+    monkeypatch.setattr(ppe, "_smoothed_aggregation", breaks_in_float32)
+    solver = PressureSolver("amg", 1e-6)
+    x, info = solver.solve(A, b, np.zeros_like(b))
+    assert dtypes == [np.float32, np.float64]
+    assert solver._ml_source.dtype == np.float64
+    assert info.residual <= 1e-6 and np.linalg.norm(A @ x - b) <= 1e-6 * np.linalg.norm(b)

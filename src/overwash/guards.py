@@ -27,6 +27,7 @@ EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 EXIT_ESCAPED = 4
 EXIT_DT_COLLAPSED = 5
+EXIT_INTERNAL = 6  # an unexpected error inside a step: a bug, its traceback in run.log
 EXIT_SIGINT = 128 + signal.SIGINT  # 130
 EXIT_SIGTERM = 128 + signal.SIGTERM  # 143
 

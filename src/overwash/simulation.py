@@ -30,7 +30,7 @@ from .bodies.plate_log import PlateLog
 from .case.schema import Case
 from .case.toml_out import dumps_toml
 from .geometry import build_particles, still_level
-from .guards import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_DT_COLLAPSED, EXIT_ESCAPED, EXIT_OK,
+from .guards import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_DT_COLLAPSED, EXIT_ESCAPED, EXIT_INTERNAL, EXIT_OK,
                      EXIT_SIGINT, EXIT_SIGTERM, Guards, RunStopped)
 from .io.atomic import atomic_write_text
 from .io.timeseries import write_timeseries
@@ -333,6 +333,14 @@ class Simulation:
                     self.guards.state = "pressure solve failed"
                     raise RunStopped(f"{exc} at t = {self.t:.6g} s, step {self.iteration}",
                                      EXIT_DIVERGED) from None
+                except Exception as exc:  # a bug: stop as a guard does, keeping the output
+                    log.exception("unexpected error in the step at t = %.6g s, step %d",
+                                  self.t, self.iteration)
+                    self.guards.state = "internal error"
+                    raise RunStopped(f"internal error in the step at t = {self.t:.6g} s, step "
+                                     f"{self.iteration}: {type(exc).__name__}: {exc} (traceback "
+                                     f"in {self.run_dir / 'run.log'}; resume from the last "
+                                     f"checkpoint)", EXIT_INTERNAL) from exc
                 self.t += dt
                 self.iteration += 1
                 self._iters.append(stats.iterations)

@@ -23,6 +23,7 @@ All start from the last pressure.
 """
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 
@@ -33,6 +34,8 @@ from numba import njit, prange
 
 from .multigrid import VCycle, pcg, true_relative_residual
 from .pairs import mirrored_wall_pressure, ppe_coefficient
+
+log = logging.getLogger("overwash")
 
 FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) full
 
@@ -297,6 +300,18 @@ def _smoothed_aggregation(A_sorted):
                                              smooth="energy")
 
 
+def _smoothed_aggregation_finite(A_sorted):
+    """The hierarchy of _smoothed_aggregation, or None where any level holds a non-finite value
+    (pyamg only warns of an overflow and goes on)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        ml = _smoothed_aggregation(A_sorted)
+    for lv in ml.levels:
+        for M in (lv.A, getattr(lv, "P", None)):
+            if M is not None and not np.isfinite(M.data).all():
+                return None
+    return ml
+
+
 class PressureSolveError(RuntimeError):
     """The pressure solve did not converge."""
 
@@ -363,7 +378,19 @@ class PressureSolver:
             # the setup's transient memory, the peak of a run (docs/performance.md)
             A_sorted = A.astype(np.float32)  # a copy (indices too), sorted in place
             A_sorted.sort_indices()
-            self._ml = _smoothed_aggregation(A_sorted)
+            ml = _smoothed_aggregation_finite(A_sorted)
+            if ml is None:
+                # float32 can fail where float64 does not: in the 5 mm plate run at t = 2.3 s
+                # a per-node B^T B of pyamg's energy smoother fell below float32's normal range,
+                # its inverse overflowed and the coarse levels came out NaN
+                log.warning("multigrid setup in float32 gave non-finite levels; set up in float64")
+                np.random.seed(12345)
+                A_sorted = A.astype(np.float64)
+                A_sorted.sort_indices()
+                ml = _smoothed_aggregation_finite(A_sorted)
+                if ml is None:
+                    raise PressureSolveError("multigrid setup gave non-finite levels in float64 too")
+            self._ml = ml
             self._vcycle = VCycle(self._ml)
             # the sorted copy, which pyamg keeps as its finest level anyway: keeping the
             # assembled matrix instead held a second full matrix alive until the next rebuild
