@@ -1,8 +1,11 @@
-"""Particle shifting: the Taylor correction carries a linear velocity field exactly."""
+"""Particle shifting: the Taylor correction carries a linear velocity field exactly; the
+stability limit of the shift (its largest lattice eigenvalue) is that of the kernel itself."""
 import numpy as np
 
 from overwash.isph.free_surface import DIVERGENCE, surface_pass
-from overwash.isph.shifting import LIND, shift
+import pytest
+
+from overwash.isph.shifting import LIND, lattice_mu_max, max_stable_diffusivity, shift
 from overwash.kernels import KERNEL_IDS
 from overwash.neighbours import CellGrid
 
@@ -38,3 +41,48 @@ def test_shift_velocity_correction_is_exact_for_linear_velocity():
     expected = out @ G.T
     err = np.abs(dvel[full] - expected[full]).max() / np.abs(expected[full]).max()
     assert err < 1e-9, err
+
+
+def _lattice_mode_after_shift(coefficient, d_max=np.inf, n_side=30, eps=1e-4):
+    """A square lattice whose columns are displaced by +-eps dx alternately (the wave vector
+    (pi/dx, 0), where the shift's linearisation has its largest eigenvalue for sinc5 at
+    h = 1.2 dx): the same mode's amplitude after one shift, over the interior particles."""
+    g = (np.arange(n_side) + 0.5) * DX
+    X, Y = np.meshgrid(g, g, indexing="ij")
+    sign = np.where(np.arange(n_side)[:, None] % 2 == 0, 1.0, -1.0) * np.ones((1, n_side))
+    pos = np.ascontiguousarray(np.column_stack([(X + eps * DX * sign).ravel(), Y.ravel()]))
+    n, h, kid, vol = len(pos), 1.2 * DX, KERNEL_IDS["sinc5"], DX * DX
+    vel = np.zeros((n, 2))
+    nb = CellGrid((0.0, n_side * DX, 0.0, n_side * DX), 2 * h, n).build(pos, 2 * h)
+    div_u, rho, div_r, kd = np.zeros(n), np.zeros(n), np.zeros(n), np.ones(n)
+    normal, surface = np.zeros((n, 2)), np.zeros(n, np.int8)
+    corr, dwr = np.zeros((n, 4)), np.empty(nb.n_pairs)
+    surface_pass(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, DIVERGENCE, 1.5,
+                 div_u, rho, div_r, normal, surface, corr, dwr, kd)
+    out, dvel = np.zeros((n, 2)), np.zeros((n, 2))
+    shift(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, DX, LIND, coefficient, 1e-3, div_r,
+          surface, normal, corr, False, out, dvel, d_max)
+    inner = ((X > 5 * DX) & (X < (n_side - 5) * DX) & (Y > 5 * DX) & (Y < (n_side - 5) * DX)).ravel()
+    before = eps * DX * sign.ravel()[inner]
+    after = before + out[inner, 0]
+    assert np.abs(out[inner, 1]).max() < 1e-3 * np.abs(out[inner, 0]).max()
+    return np.mean(after / before)
+
+
+@pytest.mark.parametrize("beta", [0.5, 1.5])
+def test_shift_of_the_stiffest_lattice_mode_follows_its_eigenvalue(beta):
+    """With D = beta / mu_max the mode is multiplied by 1 - beta: it shrinks for beta < 1 and
+    flips sign above 1 (the dam break's step-to-step pressure alternation at the old D)."""
+    mu = lattice_mu_max(KERNEL_IDS["sinc5"], 1.2)  # in 1/dx^2
+    coefficient = beta / (mu * 1.2 ** 2)  # D = coefficient h^2 = beta dx^2 / mu
+    assert _lattice_mode_after_shift(coefficient) == pytest.approx(1.0 - beta, abs=2e-3)
+
+
+def test_shift_diffusivity_cap_stops_the_overshoot():
+    """A law asking for 100x the stable D, capped at max_stable_diffusivity, takes the stiffest
+    mode to zero instead of flipping it. 8.3317 / dx^2: the largest eigenvalue of a finite-difference
+    Jacobian of grad C on a 14 x 14 periodic lattice (computed once, outside the code)."""
+    d_max = max_stable_diffusivity(KERNEL_IDS["sinc5"], 1.2, DX)
+    assert d_max == pytest.approx(DX * DX / 8.3317, rel=1e-4)  # 0.0833 h^2
+    assert abs(_lattice_mode_after_shift(100.0, d_max)) < 2e-3
+    assert _lattice_mode_after_shift(100.0) < -10

@@ -6,14 +6,24 @@ grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad W_ij, R = 0.2, n = 4. Near th
 (div r < 1.7, or flagged) only the tangential part is kept, so the surface does not lose
 volume; isolated splash particles (div r < 1) are not shifted; |dr| <= 0.2 dx. Boundary
 particles are neighbours (so water is pushed off walls) but are never shifted.
+
+D is capped at 1/mu_max, mu_max the largest eigenvalue of the shift's linearisation on a
+regular lattice (max_stable_diffusivity): a shift is an explicit diffusion step of the particle
+positions, and with D mu > 1 the shortest position mode overshoots and flips sign every step
+(> 2: it grows). The velocity law's D/h^2 = c |u| dt / h is c times the particle's CFL number,
+0.4 for the fastest particle at c = 2 and CFL 0.2, against 1/(mu_max h^2) = 0.083 for sinc5 at
+h = 1.2 dx: the dam break's pressure then alternated by a factor of 2-5 from step to step
+(docs/numerics.md).
 """
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
+import numpy as np
 from numba import njit, prange
 
-from ..kernels import kernel_w, kernel_w_dwr
+from ..kernels import SUPPORT, kernel_w, kernel_w_dwr
 
 R_ANTICLUMP = 0.2
 N_ANTICLUMP = 4
@@ -24,9 +34,51 @@ VELOCITY = 1  # D = coefficient h |u_i| dt (Skillen et al. 2013; DualSPHysics, c
 SHIFTING_LAWS = {"lind": LIND, "velocity": VELOCITY}
 
 
+@lru_cache(maxsize=None)
+def lattice_mu_max(kernel_id: int, h_factor: float) -> float:
+    """Largest eigenvalue, in units of 1/dx^2, of the Jacobian of grad C (anti-clumping form) on
+    a square lattice of spacing dx with h = h_factor dx.
+
+    grad C_i = sum_j grad Phi(r_i - r_j), Phi = V [W + R W^(n+1) / ((n+1) W(dx)^n)], so a
+    perturbation exp(i k.r) of the positions sees J(k) = sum_j H_Phi(r_j) (1 - cos k.r_j), a
+    2x2 matrix per wave vector; the largest eigenvalue over the Brillouin zone is mu_max.
+    """
+    h, dx = float(h_factor), 1.0
+    w_dx = kernel_w(dx, h, kernel_id)
+    reach = int(math.ceil(SUPPORT * h / dx)) + 1
+
+    def grad_phi(x, y):
+        w, dwr = kernel_w_dwr(x * x + y * y, h, kernel_id)
+        f = 1.0 + R_ANTICLUMP * (w / w_dx) ** N_ANTICLUMP
+        return np.array([f * dwr * x, f * dwr * y])  # V = dx^2 = 1
+
+    eps = 1e-6
+    sites, hess = [], []
+    for a in range(-reach, reach + 1):
+        for b in range(-reach, reach + 1):
+            if (a, b) == (0, 0) or math.hypot(a, b) * dx >= SUPPORT * h:
+                continue
+            H = np.empty((2, 2))
+            H[:, 0] = (grad_phi(a + eps, b) - grad_phi(a - eps, b)) / (2 * eps)
+            H[:, 1] = (grad_phi(a, b + eps) - grad_phi(a, b - eps)) / (2 * eps)
+            sites.append((a, b))
+            hess.append(0.5 * (H + H.T))
+    sites, hess = np.array(sites, float), np.array(hess)
+    k = np.linspace(-math.pi, math.pi, 49)
+    kx, ky = np.meshgrid(k, k, indexing="ij")
+    c = 1.0 - np.cos(kx[..., None] * sites[:, 0] + ky[..., None] * sites[:, 1])
+    J = np.einsum("xys,sab->xyab", c, hess)
+    return float(np.linalg.eigvalsh(J).max())
+
+
+def max_stable_diffusivity(kernel_id: int, h_factor: float, dx: float) -> float:
+    """The largest D for which no lattice mode of the shift overshoots: D mu_max <= 1."""
+    return dx * dx / lattice_mu_max(kernel_id, round(float(h_factor), 12))
+
+
 @njit(parallel=True, cache=True)
 def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
-          div_r, surface, normal, correction, taylor, shift_out, dvel_out):
+          div_r, surface, normal, correction, taylor, shift_out, dvel_out, d_max=np.inf):
     """Shift of each fluid particle into shift_out and, with `taylor`, the change of its
     velocity that carries the velocity field along (u(r + dr) = u + dr . grad u) into dvel_out.
 
@@ -40,6 +92,7 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
             D = coefficient * h * h
         else:
             D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        D = min(D, d_max)
         shift_out[i, 0] = 0.0
         shift_out[i, 1] = 0.0
         dvel_out[i, 0] = 0.0

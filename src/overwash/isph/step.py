@@ -28,7 +28,7 @@ from .corrector import correct, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
 from .ppe import PressureSolver, assemble, surface_pressure
 from .predictor import effective_viscosity, predict
-from .shifting import SHIFTING_LAWS, shift
+from .shifting import SHIFTING_LAWS, max_stable_diffusivity, shift
 from .timestep import gravity_wave_limit, stable_dt
 
 MAX_SKIN = 0.5  # in units of h
@@ -60,6 +60,9 @@ class ISPHStep:
         self.p = particles
         self.h = case.h
         self.kernel_id = KERNEL_IDS[case.resolution.kernel]
+        # the shift is an explicit diffusion of the positions: above this D it overshoots
+        self.shift_d_max = max_stable_diffusivity(self.kernel_id, case.resolution.h_factor,
+                                                  case.resolution.dx)
         self._interface_factor = interface_factor(self.h, case.resolution.dx, self.kernel_id)
         self.g = np.array([0.0, -case.fluid.gravity])
         self.nu = case.fluid.viscosity
@@ -297,7 +300,7 @@ class ISPHStep:
             shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
                   SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
                   self.normal, self.correction, s.shifting_velocity_correction, self.shift,
-                  self.shift_dvel)
+                  self.shift_dvel, self.shift_d_max)
             p.pos[:nf] += self.shift
             if s.shifting_velocity_correction:
                 p.vel[:nf] += self.shift_dvel
