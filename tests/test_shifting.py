@@ -78,11 +78,11 @@ def test_shift_of_the_stiffest_lattice_mode_follows_its_eigenvalue(beta):
     assert _lattice_mode_after_shift(coefficient) == pytest.approx(1.0 - beta, abs=2e-3)
 
 
-def test_shift_diffusivity_cap_stops_the_overshoot():
-    """A law asking for 100x the stable D, capped at max_stable_diffusivity, takes the stiffest
-    mode to zero instead of flipping it. 8.3317 / dx^2: the largest eigenvalue of a finite-difference
+def test_shift_diffusivity_cap_stops_the_growth():
+    """A law asking for 100x the stable D, capped at max_stable_diffusivity (D mu = 1.5),
+    multiplies the stiffest mode by -0.5 (it decays) instead of by -1200. 8.3317 / dx^2: the largest eigenvalue of a finite-difference
     Jacobian of grad C on a 14 x 14 periodic lattice (computed once, outside the code)."""
     d_max = max_stable_diffusivity(KERNEL_IDS["sinc5"], 1.2, DX)
-    assert d_max == pytest.approx(DX * DX / 8.3317, rel=1e-4)  # 0.0833 h^2
-    assert abs(_lattice_mode_after_shift(100.0, d_max)) < 2e-3
+    assert d_max == pytest.approx(1.5 * DX * DX / 8.3317, rel=1e-4)  # 0.125 h^2
+    assert _lattice_mode_after_shift(100.0, d_max) == pytest.approx(-0.5, abs=2e-3)
     assert _lattice_mode_after_shift(100.0) < -10

@@ -7,9 +7,9 @@ grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad W_ij, R = 0.2, n = 4. Near th
 volume; isolated splash particles (div r < 1) are not shifted; |dr| <= 0.2 dx. Boundary
 particles are neighbours (so water is pushed off walls) but are never shifted.
 
-D is capped at 1/mu_max, mu_max the largest eigenvalue of the shift's linearisation on a
+D is capped at 1.5/mu_max, mu_max the largest eigenvalue of the shift's linearisation on a
 regular lattice (max_stable_diffusivity): a shift is an explicit diffusion step of the particle
-positions, and with D mu > 1 the shortest position mode overshoots and flips sign every step
+positions, and with D mu > 1 the stiffest position mode overshoots and flips sign every step
 (> 2: it grows). The velocity law's D/h^2 = c |u| dt / h is c times the particle's CFL number,
 0.4 for the fastest particle at c = 2 and CFL 0.2, against 1/(mu_max h^2) = 0.083 for sinc5 at
 h = 1.2 dx: the dam break's pressure then alternated by a factor of 2-5 from step to step
@@ -71,9 +71,16 @@ def lattice_mu_max(kernel_id: int, h_factor: float) -> float:
     return float(np.linalg.eigvalsh(J).max())
 
 
+# D mu_max <= this. Above 2 the stiffest mode grows; between 1 and 2 it flips sign every step
+# while it decays, by |1 - D mu| <= 0.5 here. Measured (docs/numerics.md): with 2.0 the dam
+# break still alternated, with 1.0 the T = 1.2 s small-amplitude wave lost 1.4 % of its height
+# (the validation's 2 % target missed), with 1.5 neither.
+STABILITY_FACTOR = 1.5
+
+
 def max_stable_diffusivity(kernel_id: int, h_factor: float, dx: float) -> float:
-    """The largest D for which no lattice mode of the shift overshoots: D mu_max <= 1."""
-    return dx * dx / lattice_mu_max(kernel_id, round(float(h_factor), 12))
+    """The largest shift diffusivity allowed: D mu_max <= STABILITY_FACTOR."""
+    return STABILITY_FACTOR * dx * dx / lattice_mu_max(kernel_id, round(float(h_factor), 12))
 
 
 @njit(parallel=True, cache=True)
