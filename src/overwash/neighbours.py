@@ -48,7 +48,10 @@ def _gather_sorted(pos, order, pos_sorted):
 
 
 @njit(parallel=True, cache=True)
-def _count(pos, pos_sorted, radius2, ncx, ncy, cell_of, cell_start, counts):
+def _scan(pos, pos_sorted, radius2, ncx, ncy, cell_of, order, cell_start, write, counts, indices):
+    """Each particle's neighbours within the radius: their number into counts (write False),
+    or their indices into indices from counts[i] on (write True: counts holds the offsets).
+    One loop for both passes, so that counting and filling can never disagree."""
     n = pos.shape[0]
     for i in prange(n):
         c = cell_of[i]
@@ -56,7 +59,7 @@ def _count(pos, pos_sorted, radius2, ncx, ncy, cell_of, cell_start, counts):
         cy = c // ncx
         xi = pos[i, 0]
         yi = pos[i, 1]
-        k = 0
+        k = counts[i] if write else 0
         for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
             lo = cell_start[oy * ncx + max(cx - 1, 0)]
             hi = cell_start[oy * ncx + min(cx + 2, ncx)]
@@ -65,29 +68,11 @@ def _count(pos, pos_sorted, radius2, ncx, ncy, cell_of, cell_start, counts):
                 dx = xi - pos_sorted[s, 0]
                 dy = yi - pos_sorted[s, 1]
                 if dx * dx + dy * dy < radius2:
+                    if write:
+                        indices[k] = order[s]
                     k += 1
-        counts[i] = k
-
-
-@njit(parallel=True, cache=True)
-def _fill(pos, pos_sorted, radius2, ncx, ncy, cell_of, order, cell_start, offsets, indices):
-    n = pos.shape[0]
-    for i in prange(n):
-        c = cell_of[i]
-        cx = c % ncx
-        cy = c // ncx
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        k = offsets[i]
-        for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            lo = cell_start[oy * ncx + max(cx - 1, 0)]
-            hi = cell_start[oy * ncx + min(cx + 2, ncx)]
-            for s in range(lo, hi):
-                dx = xi - pos_sorted[s, 0]
-                dy = yi - pos_sorted[s, 1]
-                if dx * dx + dy * dy < radius2:
-                    indices[k] = order[s]
-                    k += 1
+        if not write:
+            counts[i] = k
 
 
 @dataclass
@@ -131,16 +116,16 @@ class CellGrid:
              self.cell_of, self.order, self.cell_start)
         _gather_sorted(pos, self.order, self.pos_sorted)
         r2 = radius * radius
-        _count(pos, self.pos_sorted, r2, self.ncx, self.ncy, self.cell_of, self.cell_start,
-               self.counts)
+        _scan(pos, self.pos_sorted, r2, self.ncx, self.ncy, self.cell_of, self.order,
+              self.cell_start, False, self.counts, self._indices)
         self.offsets[0] = 0
         np.cumsum(self.counts, out=self.offsets[1:])
         total = int(self.offsets[-1])
         if len(self._indices) < total:
             # grow with headroom so that the list is not reallocated every step
             self._indices = np.empty(int(total * 1.2) + 16, dtype=np.int32)
-        _fill(pos, self.pos_sorted, r2, self.ncx, self.ncy, self.cell_of, self.order,
-              self.cell_start, self.offsets, self._indices)
+        _scan(pos, self.pos_sorted, r2, self.ncx, self.ncy, self.cell_of, self.order,
+              self.cell_start, True, self.offsets, self._indices)
         return NeighbourList(self.offsets, self._indices[:total], radius)
 
 
