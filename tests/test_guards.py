@@ -47,8 +47,11 @@ def test_blow_up_stops_with_diagnostic_and_last_checkpoint_resumes(tmp_path):
     m = re.search(r"t = ([0-9.]+) s, step (\d+)", lines[0])
     assert m, lines[0]
     t_stop, step = float(m.group(1)), int(m.group(2))
-    # the paddle jerk starts at step 150 (t = 0.3 s); the guards run every 10 steps
-    assert 150 < step <= 150 + 2 * 10 and step % 10 == 0 and 0.3 < t_stop < 0.35
+    # the paddle jerk starts at step 150 (t = 0.3 s); the guards run every 10 steps, so the run
+    # stops on a check step. How many steps the jerk needs to wreck the state is the numerics'
+    # business: <= 20 before the shift cap of 2026-12-16, 40 after it (the capped shift no
+    # longer adds its own growth); the next checkpoint (t = 0.4 s) must not come first.
+    assert 150 < step < 200 and step % 10 == 0 and 0.3 < t_stop < 0.4
     assert "near (" in lines[0]  # where
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "stopped" and status["exit_code"] == r.returncode
