@@ -12,6 +12,19 @@ from overwash.neighbours import CellGrid
 DX = 0.01
 
 
+def _surface_pass(pos, vel, side, h, kid, vol):
+    """Neighbours and the surface pass's outputs that shift reads, for particles in a square."""
+    n = len(pos)
+    nb = CellGrid((0.0, side, 0.0, side), 2 * h, n).build(pos, 2 * h)
+    div_u, rho, div_r, kd = np.zeros(n), np.zeros(n), np.zeros(n), np.ones(n)
+    normal, surface = np.zeros((n, 2)), np.zeros(n, np.int8)
+    corr, dwr = np.zeros((n, 4)), np.empty(nb.n_pairs)
+    surface_pass(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, DIVERGENCE, 1.5,
+                 div_u, rho, div_r, normal, surface, corr, dwr, kd)
+    return nb, div_r, normal, surface, corr
+
+
+
 def test_shift_velocity_correction_is_exact_for_linear_velocity():
     rng = np.random.default_rng(3)
     n_side = 30
@@ -23,12 +36,7 @@ def test_shift_velocity_correction_is_exact_for_linear_velocity():
     n, h, kid, vol = len(pos), 1.2 * DX, KERNEL_IDS["sinc5"], DX * DX
     G = np.array([[0.3, -1.2], [0.8, -0.3]])  # du_a/dx_b
     vel = np.ascontiguousarray(pos @ G.T + [0.1, 0.05])
-    nb = CellGrid((0.0, n_side * DX, 0.0, n_side * DX), 2 * h, n).build(pos, 2 * h)
-    div_u, rho, div_r, kd = np.zeros(n), np.zeros(n), np.zeros(n), np.ones(n)
-    normal, surface = np.zeros((n, 2)), np.zeros(n, np.int8)
-    corr, dwr = np.zeros((n, 4)), np.empty(nb.n_pairs)
-    surface_pass(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, DIVERGENCE, 1.5,
-                 div_u, rho, div_r, normal, surface, corr, dwr, kd)
+    nb, div_r, normal, surface, corr = _surface_pass(pos, vel, n_side * DX, h, kid, vol)
     out, dvel = np.zeros((n, 2)), np.zeros((n, 2))
     for taylor in (False, True):
         shift(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, DX, LIND, 0.5, 1e-3, div_r,
@@ -53,12 +61,7 @@ def _lattice_mode_after_shift(coefficient, d_max=np.inf, n_side=30, eps=1e-4):
     pos = np.ascontiguousarray(np.column_stack([(X + eps * DX * sign).ravel(), Y.ravel()]))
     n, h, kid, vol = len(pos), 1.2 * DX, KERNEL_IDS["sinc5"], DX * DX
     vel = np.zeros((n, 2))
-    nb = CellGrid((0.0, n_side * DX, 0.0, n_side * DX), 2 * h, n).build(pos, 2 * h)
-    div_u, rho, div_r, kd = np.zeros(n), np.zeros(n), np.zeros(n), np.ones(n)
-    normal, surface = np.zeros((n, 2)), np.zeros(n, np.int8)
-    corr, dwr = np.zeros((n, 4)), np.empty(nb.n_pairs)
-    surface_pass(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, DIVERGENCE, 1.5,
-                 div_u, rho, div_r, normal, surface, corr, dwr, kd)
+    nb, div_r, normal, surface, corr = _surface_pass(pos, vel, n_side * DX, h, kid, vol)
     out, dvel = np.zeros((n, 2)), np.zeros((n, 2))
     shift(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, DX, LIND, coefficient, 1e-3, div_r,
           surface, normal, corr, False, out, dvel, d_max)

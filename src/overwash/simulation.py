@@ -30,8 +30,8 @@ from .bodies.plate_log import PlateLog
 from .case.schema import Case
 from .case.toml_out import dumps_toml
 from .geometry import build_particles, still_level
-from .guards import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_DT_COLLAPSED, EXIT_ESCAPED, EXIT_INTERNAL, EXIT_OK,
-                     EXIT_SIGINT, EXIT_SIGTERM, Guards, RunStopped)
+from .guards import (EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_DT_COLLAPSED, EXIT_ESCAPED, EXIT_INTERNAL,
+                     EXIT_OK, EXIT_SIGINT, EXIT_SIGTERM, Guards, RunStopped)
 from .io.atomic import atomic_write_text
 from .io.timeseries import write_timeseries
 from .io.vtk import PVDSeries, write_vtu

@@ -370,26 +370,25 @@ class PressureSolver:
         # generator; a fixed seed (and the caller's state restored) keeps runs reproducible
         # bit for bit, which restart and regression tests rely on
         state = np.random.get_state()
-        np.random.seed(12345)
         try:
             # pyamg wants canonical CSR; the assembled rows are in neighbour-list order.
             # The setup runs in float32, as the cycle does: the same levels and the same
             # iterations on the wave basin's systems, a quarter less setup time, and less of
             # the setup's transient memory, the peak of a run (docs/performance.md)
-            A_sorted = A.astype(np.float32)  # a copy (indices too), sorted in place
-            A_sorted.sort_indices()
-            ml = _smoothed_aggregation_finite(A_sorted)
-            if ml is None:
-                # float32 can fail where float64 does not: in the 5 mm plate run at t = 2.3 s
-                # a per-node B^T B of pyamg's energy smoother fell below float32's normal range,
-                # its inverse overflowed and the coarse levels came out NaN
-                log.warning("multigrid setup in float32 gave non-finite levels; set up in float64")
+            # float32 can fail where float64 does not: in the 5 mm plate run at t = 2.3 s a
+            # per-node B^T B of pyamg's energy smoother fell below float32's normal range, its
+            # inverse overflowed and the coarse levels came out NaN
+            for dtype in (np.float32, np.float64):
                 np.random.seed(12345)
-                A_sorted = A.astype(np.float64)
+                A_sorted = A.astype(dtype)  # a copy (indices too), sorted in place
                 A_sorted.sort_indices()
                 ml = _smoothed_aggregation_finite(A_sorted)
-                if ml is None:
-                    raise PressureSolveError("multigrid setup gave non-finite levels in float64 too")
+                if ml is not None:
+                    break
+                if dtype is np.float32:
+                    log.warning("multigrid setup in float32 gave non-finite levels; set up in float64")
+            else:
+                raise PressureSolveError("multigrid setup gave non-finite levels in float64 too")
             self._ml = ml
             self._vcycle = VCycle(self._ml)
             # the sorted copy, which pyamg keeps as its finest level anyway: keeping the
