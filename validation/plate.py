@@ -247,7 +247,70 @@ def main(argv=None):
     findings(rows)
     if a.compare_out is not None:
         compare(rows, [analyse(a.compare_out / name, a.t_star_max) for name in a.cases])
+        for name in a.cases:
+            pair = (a.out / name, a.compare_out / name)
+            per_period(pair, a.t_star_max)
+            resolution_figure(pair, a.figures, a.t_star_max)
     return 0
+
+
+def _series(run_dir: Path):
+    import xarray as xr
+
+    with xr.open_dataset(run_dir / "plate.nc") as ds:
+        ds = ds.load()
+    return ds
+
+
+def per_period(runs: tuple[Path, Path], t_star_max: float) -> None:
+    """Heave mean and half-range, pitch extremes, a2 rms and water on the plate per period of
+    t* from t* = 1, for the two runs of a comparison: where the two part ways, and when."""
+    series = [_series(r) for r in runs]
+    end = min(t_star_max, *(float(ds.t_star.values[-1]) for ds in series))
+    print()
+    print(f"| {runs[0].name}, per period | run | heave mean [m] | heave half-range [m] | "
+          "pitch [deg] | a2 rms [m] | water on plate, mean [L/m] |")
+    print("|---|---|---|---|---|---|---|")
+    edges = list(np.arange(1.0, end, 1.0)) + [end]
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b - a < 0.25:
+            continue
+        for run, ds in zip(runs, series):
+            m = (ds.t_star.values >= a) & (ds.t_star.values < b)
+            hv, pv = ds.heave.values[m], ds.pitch_deg.values[m]
+            a2 = ds.a2.values[m] if "a2" in ds else np.full(m.sum(), np.nan)
+            print(f"| {a:.2f} ≤ t* < {b:.2f} | {run.parent.name} | {hv.mean():+.4f} | "
+                  f"{(hv.max() - hv.min()) / 2:.4f} | {pv.min():+.1f} .. {pv.max():+.1f} | "
+                  f"{np.sqrt(np.mean(a2 ** 2)):.4f} | {1e3 * ds.overwash_volume.values[m].mean():.1f} |")
+
+
+def resolution_figure(runs: tuple[Path, Path], figdir: Path, t_star_max: float) -> None:
+    """Heave, pitch, mode 2 and the water on the plate of the two runs overlaid against t*."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    for run, style in zip(runs, ("-", "--")):
+        ds = _series(run)
+        m = ds.t_star.values <= t_star_max
+        ts = ds.t_star.values[m]
+        label = run.parent.name
+        ax[0].plot(ts, ds.heave.values[m], style, label=label)
+        ax[1].plot(ts, ds.pitch_deg.values[m], style, label=label)
+        if "a2" in ds:
+            ax[2].plot(ts, ds.a2.values[m], style, label=label)
+        ax[3].plot(ts, 1e3 * ds.overwash_volume.values[m], style, label=label)
+    for a, what in zip(ax, ("heave [m]", "pitch [deg]", "a2 [m]", "water on plate [L/m]")):
+        a.set_ylabel(what)
+    ax[0].legend(fontsize=8)
+    ax[3].set_xlabel("t* = (t - t0)/T")
+    fig.suptitle(f"{runs[0].name}: {runs[0].parent.name} against {runs[1].parent.name}")
+    fig.tight_layout()
+    figdir.mkdir(parents=True, exist_ok=True)
+    fig.savefig(figdir / f"plate_{runs[0].name}_resolution.png", dpi=100)
+    plt.close(fig)
 
 
 COMPARED = [("heave amplitude [m]", lambda r: r["heave_amp"]),
