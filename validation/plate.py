@@ -16,7 +16,10 @@ mode 2 dominant and mostly negative, its fall with stiffness, more water on the 
 on the front half, pitch mostly positive and a2 changing sign at T = 1.2 s, ...) with what the runs
 show, ending with `plate_amplitudes_within_20pct=` and `plate_findings_same=<n>/<judged>`.
 A run that stopped early is analysed over the part of the window it reached (column "t* reached");
-`--t-star-max` shortens the window, to compare runs over a common one.
+`--t-star-max` shortens the window, to compare runs over a common one. `--compare-out` analyses
+the same cases in a second run folder (another dx) and prints both side by side, a table per
+period of t* (heave mean and half-range, pitch extremes, a2 rms, water on the plate) and
+draws both runs overlaid (plate_<case>_resolution.png in --figures).
 """
 from __future__ import annotations
 
