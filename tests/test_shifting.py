@@ -24,7 +24,6 @@ def _surface_pass(pos, vel, side, h, kid, vol):
     return nb, div_r, normal, surface, corr
 
 
-
 def test_shift_velocity_correction_is_exact_for_linear_velocity():
     rng = np.random.default_rng(3)
     n_side = 30

@@ -58,11 +58,16 @@ def run_case(name: str, dx: float, out: Path, max_periods: float | None) -> Path
     return out / name
 
 
-def analyse(run_dir: Path, t_star_max: float = 6.0) -> dict:
+def _series(run_dir: Path):
+    """The run's plate time series (plate.nc), loaded and closed."""
     import xarray as xr
 
     with xr.open_dataset(run_dir / "plate.nc") as ds:
-        ds = ds.load()
+        return ds.load()
+
+
+def analyse(run_dir: Path, t_star_max: float = 6.0) -> dict:
+    ds = _series(run_dir)
     ts = ds.t_star.values
     w = (ts >= 1.0) & (ts <= t_star_max)
     res = dict(name=run_dir.name, t_star_end=float(ts[-1]), dx=float(ds.attrs["dx"]),
@@ -163,13 +168,11 @@ def figures(run_dir: Path, figdir: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import xarray as xr
 
     from overwash.io.vtk import read_pvd, read_vtu
     from overwash.particles import PLATE
 
-    with xr.open_dataset(run_dir / "plate.nc") as ds:
-        ds = ds.load()
+    ds = _series(run_dir)
     ts = ds.t_star.values
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     ax[0].plot(ts, ds.heave.values, label="heave [m]")
@@ -255,14 +258,6 @@ def main(argv=None):
             per_period(pair, a.t_star_max)
             resolution_figure(pair, a.figures, a.t_star_max)
     return 0
-
-
-def _series(run_dir: Path):
-    import xarray as xr
-
-    with xr.open_dataset(run_dir / "plate.nc") as ds:
-        ds = ds.load()
-    return ds
 
 
 def per_period(runs: tuple[Path, Path], t_star_max: float) -> None:
