@@ -72,3 +72,91 @@ def test_presmoothing_from_zero_is_the_full_sweep_on_zero():
         x_zero = np.full_like(b, np.nan)  # not read before it is written
         _hybrid_gs_from_zero(A.indptr, A.indices, A.data, inv_diag, b, x_zero, blocks)
         assert np.array_equal(x_full, x_zero)
+
+
+def _split_layout(A, rng):
+    """A (float32) with every row stored as the PPE assembly stores it: [diagonal | columns in
+    the row's smoother block below i | columns outside it | columns in the block above i],
+    each part in random order; A.split = (starts of parts 3 and 4, block size)."""
+    import scipy.sparse as sp
+
+    from overwash.isph.multigrid import sweep_block_size
+
+    A = sp.csr_matrix(A.astype(np.float32))
+    n = A.shape[0]
+    size = sweep_block_size(n)
+    s_cross, s_upper = np.empty(n, np.int64), np.empty(n, np.int64)
+    for i in range(n):
+        start, end = A.indptr[i], A.indptr[i + 1]
+        c, v = A.indices[start:end].copy(), A.data[start:end].copy()
+        lo = (i // size) * size
+        inside = (c >= lo) & (c < lo + size)
+        parts = [np.nonzero(c == i)[0]] + [rng.permutation(np.nonzero(m)[0]) for m in
+                                           (inside & (c < i), ~inside, inside & (c > i))]
+        o = np.concatenate(parts)
+        A.indices[start:end], A.data[start:end] = c[o], v[o]
+        s_cross[i] = start + 1 + len(parts[1])
+        s_upper[i] = s_cross[i] + len(parts[2])
+    A.has_sorted_indices = False
+    A.split = (s_cross, s_upper, size)
+    return A
+
+
+def test_the_split_sweeps_give_the_cycle_and_its_product_with_the_matrix():
+    """apply_with_product on the split layout: z is the plain V-cycle's M r (the same sweeps,
+    terms summed in another order), and w = A z from the sweep's own equations, with the
+    smoother split into several blocks (so that rows reach into other blocks) and the rows
+    renumbered so that those reaches go both ways."""
+    import scipy.sparse as sp
+
+    from overwash.isph.multigrid import sweep_blocks
+
+    rng = np.random.default_rng(4)
+    A = _poisson(100)  # 10^4 unknowns: 2 smoother blocks
+    perm = np.argsort(np.arange(A.shape[0]) + rng.integers(0, 300, A.shape[0]))
+    A = sp.csr_matrix(A[perm][:, perm])
+    assert sweep_blocks(A.shape[0]) >= 2
+    S = _split_layout(A, rng)
+    vc = VCycle(pyamg.smoothed_aggregation_solver(S.sorted_indices(), symmetry="symmetric",
+                                                 max_coarse=50, smooth="energy"))
+    vc.set_fine_operator(S)
+    r = rng.standard_normal(A.shape[0])
+    z_plain, z, w = np.empty_like(r), np.empty_like(r), np.empty_like(r)
+    vc.apply(r, z_plain)
+    assert vc.apply_with_product(r, z, w)
+    assert np.linalg.norm(z - z_plain) <= 1e-5 * np.linalg.norm(z_plain)
+    Az = S.astype(np.float64) @ z
+    assert np.linalg.norm(w - Az) <= 1e-5 * np.linalg.norm(Az)
+    # a matrix without the layout: no product, nothing claimed
+    vc.set_fine_operator(sp.csr_matrix(S))
+    assert not vc.apply_with_product(r, z, w)
+
+
+def test_pcg_with_the_product_from_the_cycle_converges_as_with_its_own():
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(5)
+    A = _poisson(100)
+    S = _split_layout(A, rng)
+    vc = VCycle(pyamg.smoothed_aggregation_solver(S.sorted_indices(), symmetry="symmetric",
+                                                 max_coarse=50, smooth="energy"))
+    vc.set_fine_operator(S)
+    b = rng.standard_normal(A.shape[0])
+    exact = spla.spsolve(sp.csc_matrix(S.astype(np.float64)), b)
+    A64 = S.astype(np.float64)
+    bnorm = np.linalg.norm(b)
+    # at the PPE's tolerances the same iterations, and the true residual meets the tolerance
+    for tol in (1e-4, 1e-6):
+        x1, it1 = pcg(S, b, np.zeros_like(b), vc.apply, tol, 200)
+        x2, it2 = pcg(S, b, np.zeros_like(b), vc.apply, tol, 200, vc.apply_with_product)
+        assert abs(it1 - it2) <= 1
+        for x in (x1, x2):
+            assert np.linalg.norm(b - A64 @ x) <= tol * bnorm
+    # tighter than the cycle's float32 product allows (~1e-6): pcg checks the true residual,
+    # finds it short and goes on with its own product until it holds
+    x1, it1 = pcg(S, b, np.zeros_like(b), vc.apply, 1e-9, 200)
+    x2, it2 = pcg(S, b, np.zeros_like(b), vc.apply, 1e-9, 200, vc.apply_with_product)
+    for x in (x1, x2):
+        assert np.linalg.norm(b - A64 @ x) <= 1e-9 * bnorm
+        assert np.linalg.norm(x - exact) <= 1e-6 * np.linalg.norm(exact)
+    assert it1 < it2 <= it1 + 8

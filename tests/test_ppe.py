@@ -179,9 +179,10 @@ def test_matrix_structure():
     off.eliminate_zeros()
     assert off.data.max() <= 0.0
     assert off.nnz > 10 * nf
-    # weakly diagonally dominant; strictly on rows that touch the free surface
-    offsum = np.asarray(abs(off).sum(axis=1)).ravel()
-    assert np.all(diag >= offsum * (1 - 1e-12))
+    # weakly diagonally dominant, up to the float32 rounding of the stored coefficients (each
+    # rounded on its own, ~6e-8 of it); strictly on rows that touch the free surface
+    offsum = np.asarray(abs(off).sum(axis=1), dtype=np.float64).ravel()
+    assert np.all(diag >= offsum * (1 - 1e-6))
     touches = np.zeros(nf, bool)
     for i in np.nonzero(~surf)[0]:
         js = b.nb.indices[b.nb.offsets[i]:b.nb.offsets[i + 1]]
@@ -338,17 +339,34 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     counts = np.empty(n, dtype=np.int64)
     dwr = pair_dwr(pos, nb.offsets, nb.indices, n, h, 0)  # no surface_pass here: computed directly
     assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
-    ppe._row_counts(pos, n, nb.offsets, nb.indices, dwr, surface, counts)
+    block = 20  # smoother blocks of 20 rows: rows reach into the neighbouring blocks
+    low, cross = np.empty(n, np.int64), np.empty(n, np.int64)
+    ppe._row_counts(pos, n, nb.offsets, nb.indices, dwr, surface, block, counts, low, cross)
     indptr = np.concatenate([[0], np.cumsum(counts)])
     cols = np.full(indptr[-1], -1, dtype=np.int32)  # sentinel: every slot must be written
-    vals = np.full(indptr[-1], np.nan)
+    vals = np.full(indptr[-1], np.nan, np.float32)
     rhs = np.empty(n)
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
                    h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
-                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs,
-                   np.full(indptr[-1], np.nan, np.float32), np.full(n, np.nan, np.float32),
-                   np.zeros(n, np.bool_))
+                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs, block, low, cross,
+                   np.full(n, np.nan, np.float32), np.zeros(n, np.bool_))
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))
+    # the layout the multigrid sweeps rely on: [diagonal | columns in the row's block below i |
+    # columns outside the block | columns in the block above i]
+    s_cross, s_upper = low, cross
+    n_cross = 0
+    for i in range(n):
+        start, end = indptr[i], indptr[i + 1]
+        b_lo = (i // block) * block
+        assert cols[start] == i and start < s_cross[i] <= s_upper[i] <= end
+        part = cols[start + 1:s_cross[i]]
+        assert np.all((part >= b_lo) & (part < i))
+        part = cols[s_cross[i]:s_upper[i]]
+        assert np.all((part < b_lo) | (part >= b_lo + block))
+        n_cross += len(part)
+        part = cols[s_upper[i]:end]
+        assert np.all((part > i) & (part < b_lo + block))
+    assert n_cross > 0  # all three parts occur
 
 
 def test_surface_pressure_offset_puts_p0_at_the_waters_edge():

@@ -1,12 +1,23 @@
 """overwash: ISPH wave basin with a floating elastic plate and overwash."""
 import os as _os
+import sys as _sys
 
 # Numba's thread pool runs the particle kernels on every core; a second, multi-threaded BLAS
-# pool under the Krylov solver's dot products then fights it for the same cores (measured
-# here: 3 ms per 15k-element dot on 2 busy cores instead of microseconds). BLAS work in a
-# step is only vector operations, so one BLAS thread loses nothing. Set before numpy loads;
-# a user's own setting wins.
-for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+# pool (numpy's norms and dots in the pressure solve, the plate's small dense products) then
+# fights it for the same cores: its threads spin after each call while Numba's wait for a
+# core (measured here: 3 ms per 15k-element dot on 2 busy cores instead of microseconds; at
+# 2.6e5 particles one step's pressure solve took 0.155 s with OpenBLAS's default pool and
+# 0.077 s with one thread, docs/performance.md). BLAS work in a step is small, so one BLAS
+# thread loses nothing. The variables work only if set before numpy loads; where numpy came
+# first (a script that imports numpy, then overwash) the running pool is limited instead. A
+# user's own setting wins.
+_VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_user_set = any(v in _os.environ for v in _VARS)
+for _var in _VARS:
     _os.environ.setdefault(_var, "1")
+if not _user_set and "numpy" in _sys.modules:
+    from threadpoolctl import threadpool_limits as _threadpool_limits
+
+    _threadpool_limits(1, user_api="blas")
 
 __version__ = "0.1.0"

@@ -126,7 +126,20 @@ def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
         keep &= ~(in_span & (pts[:, 0] < pd.x + 0.5 * dx * (1 - 1e-6)))
     if case.geometry.plate is not None:
         keep &= ~_inside_plate(case, pts)
-    return pts[keep], lev[keep]
+    pts, lev = pts[keep], lev[keep]
+    # Numbered along the water's longer extent first, across it second (a long basin column by
+    # column): the pressure matrix's neighbours are then close in index, and the multigrid
+    # smoother's row blocks (multigrid.sweep_blocks) are strips across the water, which few
+    # pairs cross. Numbered row by row, a block of a 2.6e5-particle basin was less than one row
+    # of the basin long and 32 % of the matrix entries reached into another block, where the
+    # sweep is Jacobi instead of Gauss-Seidel (docs/performance.md).
+    if len(pts):
+        ij = np.floor(pts / dx).astype(np.int64)
+        span = ij.max(axis=0) - ij.min(axis=0)
+        slow, fast = (0, 1) if span[0] >= span[1] else (1, 0)
+        order = np.lexsort((ij[:, fast], ij[:, slow]))
+        pts, lev = pts[order], lev[order]
+    return pts, lev
 
 
 def still_level(case: Case) -> float:

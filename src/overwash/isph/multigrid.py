@@ -38,6 +38,12 @@ def sweep_blocks(n: int) -> int:
     return max(1, min(N_BLOCKS, n // MIN_BLOCK_ROWS))
 
 
+def sweep_block_size(n: int) -> int:
+    """Rows in each block of a hybrid sweep over n rows (the last may be shorter)."""
+    blocks = sweep_blocks(n)
+    return (n + blocks - 1) // blocks
+
+
 @njit(parallel=True, cache=True)
 def _spmv(indptr, cols, vals, x, y, accumulate=False):
     """y = M x, or y += M x with accumulate (the prolongation's correction)."""
@@ -95,6 +101,75 @@ def _hybrid_gs_from_zero(indptr, cols, vals, inv_diag, b, x, n_blocks):
             x[i] = s * inv_diag[i]
 
 
+# The finest level's sweeps on rows stored as the PPE assembly stores them (ppe._fill_rows):
+# [diagonal | columns in the row's block below i | columns outside the block | columns in the
+# block above i], the second and third parts starting at s_cross[i] and s_upper[i]. The
+# pre-smoothing sweep from zero then reads only the first part, the residual after it only
+# the other two, and the product A z that CG needs comes from the post-smoothing sweep and a
+# pass over the first two parts, instead of a product over the whole matrix: some 2.5 reads of
+# the fine matrix per iteration instead of 4 (docs/performance.md).
+
+@njit(parallel=True, cache=True)
+def _forward_from_zero_split(indptr, s_cross, cols, vals, inv_diag, b, x, n_blocks):
+    """_hybrid_gs_from_zero on the split layout: only in-block columns below i are non-zero."""
+    n = len(b)
+    size = (n + n_blocks - 1) // n_blocks
+    for blk in prange(n_blocks):
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            s = b[i]
+            for k in range(indptr[i] + 1, s_cross[i]):
+                s -= vals[k] * x[cols[k]]
+            x[i] = s * inv_diag[i]
+
+
+@njit(parallel=True, cache=True)
+def _residual_after_forward(indptr, s_cross, cols, vals, x, r):
+    """b - A x after _forward_from_zero_split: row i's sweep made b_i equal to its diagonal
+    and in-block lower terms, so what remains is the columns the sweep read as zero (outside
+    the block, or above i). Equal to b - A x up to float32 rounding."""
+    for i in prange(len(x)):
+        s = x[i] - x[i]  # a zero of the level's dtype
+        for k in range(s_cross[i], indptr[i + 1]):
+            s -= vals[k] * x[cols[k]]
+        r[i] = s
+
+
+@njit(parallel=True, cache=True)
+def _backward_split(indptr, s_cross, s_upper, cols, vals, inv_diag, b, x, x_old, delta,
+                    n_blocks):
+    """The backward _hybrid_gs on the split layout, and delta = x - x_old."""
+    n = len(b)
+    x_old[:] = x
+    size = (n + n_blocks - 1) // n_blocks
+    for blk in prange(n_blocks):
+        lo = blk * size
+        hi = min(n, lo + size)
+        for t in range(hi - lo):
+            i = hi - 1 - t
+            s = b[i]
+            for k in range(indptr[i] + 1, s_cross[i]):
+                s -= vals[k] * x[cols[k]]
+            for k in range(s_cross[i], s_upper[i]):
+                s -= vals[k] * x_old[cols[k]]
+            for k in range(s_upper[i], indptr[i + 1]):
+                s -= vals[k] * x[cols[k]]
+            x[i] = s * inv_diag[i]
+            delta[i] = x[i] - x_old[i]
+
+
+@njit(parallel=True, cache=True)
+def _product_after_backward(indptr, s_upper, cols, vals, b, x, delta, scale, z, w):
+    """z = scale x and w = scale A x after _backward_split. Row i's sweep solved its equation
+    with the values it read, so (A x)_i = b_i + sum of a_ij delta_j over the columns it read
+    before they were final: those below i in its block, and those outside it."""
+    for i in prange(len(x)):
+        s = np.float64(b[i])  # summed in float64: CG's A p follows from this w
+        for k in range(indptr[i] + 1, s_upper[i]):
+            s += vals[k] * delta[cols[k]]
+        z[i] = scale * x[i]
+        w[i] = scale * s
+
+
 @njit(parallel=True, cache=True)
 def _scale_into(src, factor, dst):
     for i in prange(len(src)):
@@ -139,6 +214,14 @@ def _cg_direction(p, z, beta):
 
 
 @njit(parallel=True, cache=True)
+def _cg_directions(p, z, q, w, beta):
+    """p = z + beta p and q = w + beta q: with w = A z, q stays A p without a product."""
+    for i in prange(len(p)):
+        p[i] = z[i] + beta * p[i]
+        q[i] = w[i] + beta * q[i]
+
+
+@njit(parallel=True, cache=True)
 def _dense_matvec(M, x, y):
     for i in prange(M.shape[0]):
         s = 0.0
@@ -175,6 +258,10 @@ class _Level:
     def set_operator(self, A):
         """The matrix this level's smoother sweeps (same size as the one it was built for)."""
         self.indptr, self.cols = A.indptr, A.indices
+        split = getattr(A, "split", None)  # the PPE assembly's row layout, see above
+        ok = (split is not None and len(split[0]) == A.shape[0]
+              and split[2] == sweep_block_size(A.shape[0]))
+        self.split = split[:2] if ok else None
         ready = getattr(A, "smoother_f32", None)  # the PPE assembly writes these on the way
         if ready is not None and ready[0].dtype == self.dtype and len(ready[0]) == A.nnz:
             self.vals, self.inv_diag = ready
@@ -236,10 +323,39 @@ class VCycle:
         self._cycle(0)
         _scale_into(L0.x, scale, out)
 
+    def apply_with_product(self, r, z, w):
+        """z = M r and w = A z, A the fine operator (set_fine_operator); False (and nothing
+        written) where the fine level does not have the split row layout."""
+        if not self.levels or self.levels[0].split is None:
+            return False
+        L = self.levels[0]
+        scale = float(np.abs(r).max())
+        if not np.isfinite(scale) or scale == 0.0:
+            z[:] = r * 0.0 if scale == 0.0 else np.nan
+            w[:] = z
+            return True
+        s_cross, s_upper = L.split
+        _scale_into(r, 1.0 / scale, L.b)
+        _forward_from_zero_split(L.indptr, s_cross, L.cols, L.vals, L.inv_diag, L.b, L.x,
+                                 L.blocks)
+        _residual_after_forward(L.indptr, s_cross, L.cols, L.vals, L.x, L.r)
+        self._coarse_correction(0)
+        # L.r, restricted already, takes x's change in the sweep
+        _backward_split(L.indptr, s_cross, s_upper, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp,
+                        L.r, L.blocks)
+        _product_after_backward(L.indptr, s_upper, L.cols, L.vals, L.b, L.x, L.r, scale, z, w)
+        return True
+
     def _cycle(self, k):
         L = self.levels[k]
         _hybrid_gs_from_zero(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.blocks)
         _residual(L.indptr, L.cols, L.vals, L.x, L.b, L.r)
+        self._coarse_correction(k)
+        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, False)
+
+    def _coarse_correction(self, k):
+        """x += P (the next level's cycle on R r): level k's residual is in its r."""
+        L = self.levels[k]
         ri, rc, rv = L.R
         if k + 1 < len(self.levels):
             C = self.levels[k + 1]
@@ -252,7 +368,6 @@ class VCycle:
             xc = self._coarse_solve(bc).astype(self.dtype)
         pi, pc, pv = L.P
         _spmv(pi, pc, pv, xc, L.x, True)
-        _hybrid_gs(L.indptr, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp, L.blocks, False)
 
 
 def true_relative_residual(A, x, b, bnorm):
@@ -262,9 +377,14 @@ def true_relative_residual(A, x, b, bnorm):
     return float(np.sqrt(_dot(r, r))) / bnorm
 
 
-def pcg(A, b, x0, precondition, tolerance, max_iterations):
+def pcg(A, b, x0, precondition, tolerance, max_iterations, precondition_with_product=None,
+        info=None):
     """CG on A x = b from x0, stopping at |r| <= tolerance |b| (the updated residual, as
-    scipy's cg). precondition(r, out) writes M r into out. Returns x, iterations."""
+    scipy's cg). precondition(r, out) writes M r into out. precondition_with_product(r, z, w),
+    where given, writes z = M r and w = A z and returns True, or False where it cannot (then
+    precondition and a product are used); CG's product A p then follows from
+    A p = A z + beta A p_old. Returns x, iterations; info (a dict), where given, gets
+    "true_residual" (|b - A x| / |b|) when the solve computed it on the way."""
     indptr, cols, vals = A.indptr, A.indices, A.data
     x = np.array(x0, dtype=np.float64)
     r = np.empty_like(x)
@@ -276,22 +396,52 @@ def pcg(A, b, x0, precondition, tolerance, max_iterations):
         return x, 0
     z = np.empty_like(x)
     q = np.empty_like(x)
-    precondition(r, z)
+    w = np.empty_like(x) if precondition_with_product is not None else None
+
+    def preconditioned():  # z = M r, and w = A z where the preconditioner gives it
+        if w is not None and precondition_with_product(r, z, w):
+            return True
+        precondition(r, z)
+        return False
+
+    with_product = preconditioned()
     p = z.copy()
+    if with_product:
+        q[:] = w
     rz = _dot(r, z)
     it = 0
     while it < max_iterations:
-        _spmv(indptr, cols, vals, p, q)
+        if not with_product:
+            _spmv(indptr, cols, vals, p, q)
         pq = _dot(p, q)
         if not np.isfinite(pq) or pq <= 0.0:
             x[:] = np.nan  # breakdown: the caller's fallback takes over
             return x, it
         rr = _cg_update(x, r, p, q, rz / pq)
         it += 1
+        if rr <= target and with_product:
+            # The product from the cycle carries float32 rounding (~1e-6 of A p), so the
+            # updated residual can drift from the true one by about that much of |b|: check
+            # the true one, and where a tight tolerance is not met yet, go on from it with
+            # CG's own product (a restart: the directions so far were built on the old r)
+            _residual(indptr, cols, vals, x, b, r)
+            rr = _dot(r, r)
+            if rr <= target:
+                if info is not None:
+                    info["true_residual"] = float(np.sqrt(rr)) / bnorm
+                break
+            with_product = False
+            precondition(r, z)
+            p[:] = z
+            rz = _dot(r, z)
+            continue
         if rr <= target:
             break
-        precondition(r, z)
+        with_product = preconditioned() and with_product
         rz_new = _dot(r, z)
-        _cg_direction(p, z, rz_new / rz)
+        if with_product:
+            _cg_directions(p, z, q, w, rz_new / rz)
+        else:
+            _cg_direction(p, z, rz_new / rz)
         rz = rz_new
     return x, it

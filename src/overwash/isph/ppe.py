@@ -32,7 +32,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .multigrid import VCycle, pcg, true_relative_residual
+from .multigrid import VCycle, pcg, sweep_block_size, true_relative_residual
 from .pairs import mirrored_wall_pressure, ppe_coefficient
 
 log = logging.getLogger("overwash")
@@ -41,11 +41,17 @@ FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) ful
 
 
 @njit(parallel=True, cache=True)
-def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, counts):
+def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low, cross):
+    """Entries of each row; low: of them in the row's smoother block below the diagonal,
+    cross: outside the block (the row layout of _fill_rows)."""
     for i in prange(n_fluid):
+        low[i] = 0
+        cross[i] = 0
         if surface[i] == 1:
             counts[i] = 1
             continue
+        lo = (i // block_size) * block_size
+        hi = lo + block_size
         k = 1
         for s in range(offsets[i], offsets[i + 1]):
             j = indices[s]
@@ -58,27 +64,45 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, counts):
             # those zeros made up to a fifth of the matrix in a moving wave)
             if (rx * rx + ry * ry) * dwr[s] != 0.0:
                 k += 1
+                if j < lo or j >= hi:
+                    cross[i] += 1
+                elif j < i:
+                    low[i] += 1
         counts[i] = k
 
 
 @njit(parallel=True, cache=True)
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
                gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
-               band_width, dirichlet, indptr, cols, vals, rhs, vals32, inv_diag32, anchored):
+               band_width, dirichlet, indptr, cols, vals, rhs, block_size, low, cross,
+               inv_diag32, anchored):
+    """Rows of the PPE. Each row is stored in the order that the multigrid sweeps read it
+    (multigrid.VCycle.apply_with_product): [diagonal | columns in the row's smoother block
+    below i | columns outside the block | columns in the block above i]. low and cross come
+    from _row_counts and are turned into the positions where the second and third parts
+    start."""
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
         start = indptr[i]
+        end = indptr[i + 1]
         if surface[i] == 1:
             cols[start] = i
             vals[start] = 1.0
             rhs[i] = dirichlet[i]
-            vals32[start] = 1.0
+            low[i] = end
+            cross[i] = end
             inv_diag32[i] = 1.0
             anchored[i] = True
             continue
         diag = 0.0
         known = 0.0
+        lo = (i // block_size) * block_size
+        hi = lo + block_size
         k = start + 1
+        kc = start + 1 + low[i]
+        ku = kc + cross[i]
+        low[i] = kc
+        cross[i] = ku
         for s in range(offsets[i], offsets[i + 1]):
             j = indices[s]
             if j == i:
@@ -93,9 +117,18 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
                 diag -= c
                 if surface[j] == 0:
-                    cols[k] = j
-                    vals[k] = c
-                    k += 1
+                    if j < lo or j >= hi:
+                        cols[kc] = j
+                        vals[kc] = c
+                        kc += 1
+                    elif j < i:
+                        cols[k] = j
+                        vals[k] = c
+                        k += 1
+                    else:
+                        cols[ku] = j
+                        vals[ku] = c
+                        ku += 1
                 else:
                     known -= c * dirichlet[j]  # the surface neighbour's known pressure
             else:
@@ -109,7 +142,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
             # an inner particle without fluid neighbours would give a zero row: pin p = 0
             vals[start] = 1.0
             rhs[i] = 0.0
-            for a in range(start + 1, k):
+            for a in range(start + 1, end):
                 vals[a] = 0.0
         else:
             vals[start] = diag
@@ -131,20 +164,19 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 # lets drift (water at rest slowly expanded and rose without it); only where the
                 # support is full, since near the surface the kernel sum is short by geometry
                 rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
-        # By-products of the row while it is in cache: the multigrid smoother's float32 copy
-        # (multigrid.VCycle.set_fine_operator) and whether the row is anchored, i.e. coupled
-        # to a Dirichlet row (diagonal above the off-diagonal sum; see unanchored_rows).
+        # By-products of the row while it is in cache: the multigrid smoother's inverse
+        # diagonal (multigrid.VCycle.set_fine_operator) and whether the row is anchored, i.e.
+        # coupled to a Dirichlet row (diagonal above the off-diagonal sum; see unanchored_rows).
         off = 0.0
-        for a in range(start + 1, k):
+        for a in range(start + 1, end):
             off += abs(vals[a])
-            vals32[a] = vals[a]
-        vals32[start] = vals[start]
         inv_diag32[i] = 1.0 / vals[start]
         # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
         anchored[i] = vals[start] - off > 1e-6 * abs(vals[start])
-        # the row is left in neighbour-list order: sorting it cost more than the rest of the
-        # assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles); only the
-        # multigrid setup needs sorted rows and sorts its own copy (PressureSolver._hierarchy)
+        # each part of the row is left in neighbour-list order: sorting it cost more than the
+        # rest of the assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles);
+        # only the multigrid setup needs sorted rows and sorts its own copy
+        # (PressureSolver._hierarchy)
 
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
@@ -250,27 +282,38 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
               dirichlet):
     counts = np.empty(n_fluid, dtype=np.int64)
-    _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, counts)
+    # the split layout of the rows (_fill_rows), for the blocks of the finest smoother
+    block_size = sweep_block_size(n_fluid)
+    low = np.empty(n_fluid, dtype=np.int64)
+    cross = np.empty(n_fluid, dtype=np.int64)
+    _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, block_size, counts, low,
+                cross)
     indptr = np.empty(n_fluid + 1, dtype=np.int64)
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
     nnz = int(indptr[-1])
     cols = np.empty(nnz, dtype=np.int32)
-    vals = np.empty(nnz)
+    # The coefficients are stored in float32, one copy for CG and the multigrid smoother alike
+    # (a float64 matrix and a float32 copy for the smoother were 8 bytes a non-zero more).
+    # Rounding them moved the solution of captured wave and dam-break systems by 2-7e-6 of its
+    # norm (<= 0.4 Pa of 4e4) and left a residual of 3-11e-7 |b| against the float64 matrix,
+    # far below the tolerance of 1e-4 (docs/numerics.md, "Pressure solvers").
+    vals = np.empty(nnz, dtype=np.float32)
     rhs = np.empty(n_fluid)
-    vals32 = np.empty(nnz, dtype=np.float32)
+    small = nnz < 2**31
     inv_diag32 = np.empty(n_fluid, dtype=np.float32)
     anchored = np.empty(n_fluid, dtype=np.bool_)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
                density_relaxation, band_start, band_width, dirichlet, indptr, cols, vals, rhs,
-               vals32, inv_diag32, anchored)
-    A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if nnz < 2**31 else indptr),
+               block_size, low, cross, inv_diag32, anchored)
+    A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if small else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False
     # carried on the matrix so that they go wherever it goes (and die with it); anything that
     # builds a new matrix from A loses them and the smoother converts that matrix itself
-    A.smoother_f32 = (vals32, inv_diag32)
+    A.smoother_f32 = (vals, inv_diag32)
+    A.split = (low, cross, block_size)
     A.anchored = anchored
     return A, rhs
 
@@ -406,8 +449,12 @@ class PressureSolver:
         if bnorm == 0.0:
             return np.zeros_like(b), 0, 0.0
         self._vcycle.set_fine_operator(A)
-        x, it = pcg(A, b, x0, self._vcycle.apply, self.tolerance, self.max_iterations)
-        res = true_relative_residual(A, x, b, bnorm)
+        info = {}
+        x, it = pcg(A, b, x0, self._vcycle.apply, self.tolerance, self.max_iterations,
+                    self._vcycle.apply_with_product, info)
+        res = info.get("true_residual")
+        if res is None:
+            res = true_relative_residual(A, x, b, bnorm)
         return x, it, res
 
     def _cg(self, A, b, x0, M):
@@ -495,12 +542,13 @@ class PressureSolver:
             # a true (serial, symmetric) Gauss-Seidel smoother, should the block-parallel one
             # fail on an unusual matrix (multigrid.sweep_blocks)
             # (pyamg's cycle needs the hierarchy in the vectors' dtype: a float64 one of its own)
+            A = A.astype(np.float64)
             ml64 = _smoothed_aggregation(A.sorted_indices())
             x, it, res = self._cg(A, b, np.zeros_like(b), ml64.aspreconditioner(cycle="V"))
             if np.isfinite(res) and res <= self.tolerance:
                 return x, res
         try:
-            x = spla.spsolve(A.tocsc(), b)
+            x = spla.spsolve(A.astype(np.float64).tocsc(), b)
         except RuntimeError:  # singular
             return b * np.nan, np.nan
         bnorm = np.linalg.norm(b)
