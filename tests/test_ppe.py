@@ -369,6 +369,26 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     assert n_cross > 0  # all three parts occur
 
 
+def test_surface_pressure_kernel_is_the_formula():
+    """ppe.surface_pressure (Numba) against its formula in numpy on random normals."""
+    from overwash.isph.ppe import surface_pressure
+
+    rng = np.random.default_rng(11)
+    n = 500
+    normal = rng.standard_normal((n + 7, 2))
+    normal[:20] = 0.0  # no normal: p = 0
+    div_r = rng.uniform(0.0, 2.0, n + 7)
+    g, rho0, dx = (0.3, -9.81), 1000.0, 0.01
+    out = -normal[:n]
+    norm = np.hypot(out[:, 0], out[:, 1])
+    ok = (norm > 1e-12) & (div_r[:n] >= 1.0)
+    gn = (g[0] * out[:, 0] + g[1] * out[:, 1]) / np.where(ok, norm, 1.0)
+    expected = np.where(ok, rho0 * 0.5 * dx * np.maximum(-gn, 0.0), 0.0)
+    got = surface_pressure(normal, div_r, n, rho0, g, dx)
+    assert got.shape == (n,) and np.allclose(got, expected, rtol=1e-14, atol=0.0)
+    assert (got > 0).sum() > n // 5 and (got == 0).sum() > n // 5  # both branches taken
+
+
 def test_surface_pressure_offset_puts_p0_at_the_waters_edge():
     """With p = rho g dx/2 on the surface row (the edge is dx/2 above it), the inner rows must
     see that value too: the hydrostatic solution is then rho g (y_top + dx/2 - y) everywhere."""
@@ -394,7 +414,10 @@ def test_surface_pressure_offset_puts_p0_at_the_waters_edge():
     assert (np.abs(pres[inner] - ref[inner]) / ref[inner]).max() < 0.006
 
 
-def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components():
+@pytest.mark.parametrize("scatter", [True, False])
+def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components(scatter):
+    """Against scipy's connected components; with the rows in order (paths that the index
+    sweeps of ppe._reach cover) and scattered (which the sweeps leave to the search)."""
     import scipy.sparse.csgraph as csgraph
 
     from overwash.isph.ppe import unanchored_rows
@@ -411,7 +434,7 @@ def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components():
         anchored_blocks.append(k % 2 == 0)
         blocks.append(L.tocsr())
     A = sp.block_diag(blocks, format="csr")
-    perm = rng.permutation(A.shape[0])  # scatter the blocks over the rows
+    perm = rng.permutation(A.shape[0]) if scatter else np.arange(A.shape[0])
     A = A[perm][:, perm].tocsr()
     A.sort_indices()
     ncomp, labels = csgraph.connected_components(A, directed=False)

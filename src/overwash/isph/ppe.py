@@ -214,11 +214,23 @@ def surface_pressure(normal, div_r, n_fluid, rho0, g, dx):
     along the outward normal n with the hydrostatic gradient gives p = rho0 (dx/2) max(0, -g . n).
     Isolated splash (div r < 1) has no meaningful normal and keeps p = 0.
     """
-    out = -normal[:n_fluid]
-    norm = np.hypot(out[:, 0], out[:, 1])
-    ok = (norm > 1e-12) & (div_r[:n_fluid] >= 1.0)
-    gn = (g[0] * out[:, 0] + g[1] * out[:, 1]) / np.where(ok, norm, 1.0)
-    return np.where(ok, rho0 * 0.5 * dx * np.maximum(-gn, 0.0), 0.0)
+    out = np.empty(n_fluid)
+    _surface_pressure(normal, div_r, n_fluid, float(rho0), float(g[0]), float(g[1]), float(dx),
+                      out)
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _surface_pressure(normal, div_r, n_fluid, rho0, gx, gy, dx, out):
+    # in Numba: the same few numpy expressions took 8.5 ms a step at 2.6e5 particles
+    for i in prange(n_fluid):
+        ox = -normal[i, 0]
+        oy = -normal[i, 1]
+        norm = math.hypot(ox, oy)
+        if norm > 1e-12 and div_r[i] >= 1.0:
+            out[i] = rho0 * 0.5 * dx * max(-(gx * ox + gy * oy) / norm, 0.0)
+        else:
+            out[i] = 0.0
 
 
 @njit(parallel=True, cache=True)
@@ -235,15 +247,41 @@ def _anchored_rows(indptr, cols, vals, anchored):
         anchored[i] = diag - off > 1e-6 * abs(diag)
 
 
+SWEEPS_BEFORE_SEARCH = 4
+
+
 @njit(cache=True)
 def _reach(indptr, cols, anchored, reached):
-    """Breadth-first search of the matrix graph from every anchored row."""
+    """Rows connected to an anchored row in the matrix graph.
+
+    First sweeps in index order, alternately backward and forward, each marking the rows with a
+    marked neighbour: in water numbered along its longer extent with the free surface at the
+    high end of each column (geometry.fluid_points) the first backward sweep carries the mark
+    from the surface down every column, and a second finds nothing new. Sweeps stream through
+    the matrix in order; a breadth-first search reads it in a random order, which took 26 ms a
+    step at 2.6e5 particles. Where marks still spread after a few sweeps (water a sweep does
+    not cross in order, e.g. after a dam break has mixed the numbering), a breadth-first
+    search from the marked rows finishes. Either way the result is the connected set."""
     n = len(indptr) - 1
+    for i in range(n):
+        reached[i] = anchored[i]
+    for sweep in range(SWEEPS_BEFORE_SEARCH):
+        changed = False
+        for t in range(n):
+            i = n - 1 - t if sweep % 2 == 0 else t
+            if reached[i]:
+                continue
+            for k in range(indptr[i], indptr[i + 1]):
+                if reached[cols[k]]:
+                    reached[i] = True
+                    changed = True
+                    break
+        if not changed:
+            return
     queue = np.empty(n, dtype=np.int64)
     tail = 0
     for i in range(n):
-        if anchored[i]:
-            reached[i] = True
+        if reached[i]:
             queue[tail] = i
             tail += 1
     head = 0
