@@ -90,7 +90,10 @@ class ISPHStep:
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
         self.u_max = 0.0
-        self._dwr = np.empty(0)
+        # float32: the PPE coefficients it feeds are stored in float32 anyway, and in the
+        # pressure gradient and the plate's forces it is rounded at 6e-8; at 10^6 particles the
+        # float64 cache was 300 of the ~1900 bytes a particle (docs/performance.md)
+        self._dwr = np.empty(0, dtype=np.float32)
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
         fy = particles.pos[:nf, 1]
@@ -239,7 +242,7 @@ class ISPHStep:
         skin = min(MAX_SKIN * h, 2.0 * (self.u_max + abs(self.g[1]) * dt) * dt + 0.05 * h)
         nbrs = self.grid.build(p.pos, SUPPORT * h + skin)
         if len(self._dwr) < nbrs.n_pairs:
-            self._dwr = np.empty(int(1.2 * nbrs.n_pairs) + 16)
+            self._dwr = np.empty(int(1.2 * nbrs.n_pairs) + 16, dtype=np.float32)
         dwr = self._dwr  # per-pair dW/dr / r at r*, from surface_pass
         tm["neighbours"] = time.perf_counter() - t0
 
