@@ -245,10 +245,10 @@ class Solver(_Strict):
         "a Jacobi preconditioner; 'jacobi': the paper's point iteration (Eq. 20)",
     )
     tolerance: Real = Field(
-        1.0e-4, gt=0, lt=1,
+        1.0e-5, gt=0, lt=1,
         description="relative residual tolerance of the pressure solve, |b - A p| <= tolerance |b| "
-        "(1e-4: the validation cases change by <= 0.5 % against 1e-6 at half the cost; "
-        "docs/numerics.md)")
+        "(1e-5: the small-amplitude wave heights within 0.07 percentage points of 1e-6; at 1e-4 "
+        "they depended on the smoother's row order by up to 2.5 points; docs/numerics.md)")
     max_iterations: Int = Field(2000, ge=1, description="iteration cap of the pressure solve")
     amg_rebuild_factor: Real = Field(
         1.5, ge=1.0, description="rebuild the AMG hierarchy once iterations exceed this times the fresh count"

@@ -335,7 +335,7 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     # (a float64 matrix and a float32 copy for the smoother were 8 bytes a non-zero more).
     # Rounding them moved the solution of captured wave and dam-break systems by 2-7e-6 of its
     # norm (<= 0.4 Pa of 4e4) and left a residual of 3-11e-7 |b| against the float64 matrix,
-    # far below the tolerance of 1e-4 (docs/numerics.md, "Pressure solvers").
+    # far below the tolerance of 1e-5 (docs/numerics.md, "Pressure solvers").
     vals = np.empty(nnz, dtype=np.float32)
     rhs = np.empty(n_fluid)
     small = nnz < 2**31
