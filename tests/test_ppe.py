@@ -9,7 +9,7 @@ import scipy.sparse.linalg as spla
 
 from overwash.case import loads_case
 from overwash.geometry import build_particles
-from overwash.isph import ppe
+from overwash.isph import pockets, ppe
 from overwash.isph.corrector import pressure_acceleration
 from overwash.isph.free_surface import DIVERGENCE, surface_pass
 from overwash.isph.ppe import PressureSolveError, PressureSolver, assemble
@@ -417,10 +417,10 @@ def test_surface_pressure_offset_puts_p0_at_the_waters_edge():
 @pytest.mark.parametrize("scatter", [True, False])
 def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components(scatter):
     """Against scipy's connected components; with the rows in order (paths that the index
-    sweeps of ppe._reach cover) and scattered (which the sweeps leave to the search)."""
+    sweeps of pockets._reach cover) and scattered (which the sweeps leave to the search)."""
     import scipy.sparse.csgraph as csgraph
 
-    from overwash.isph.ppe import unanchored_rows
+    from overwash.isph.pockets import unanchored_rows
 
     rng = np.random.default_rng(7)
     blocks, anchored_blocks = [], []
@@ -448,7 +448,7 @@ def test_unanchored_rows_finds_pure_neumann_blocks_like_connected_components(sca
 
 def test_assembly_by_products_equal_the_passes_they_replace():
     """_fill_rows writes the smoother's float32 copy and the anchored flags on the way; they must
-    be what multigrid._smoother_arrays and ppe._anchored_rows compute from the finished matrix."""
+    be what multigrid._smoother_arrays and pockets._anchored_rows compute from the finished matrix."""
     from overwash.isph.multigrid import _smoother_arrays
 
     b = box()
@@ -459,7 +459,7 @@ def test_assembly_by_products_equal_the_passes_they_replace():
     _smoother_arrays(A.indptr, A.indices, A.data, ref_vals, ref_inv)
     assert np.array_equal(vals32, ref_vals) and np.array_equal(inv_diag32, ref_inv)
     ref_anchored = np.empty(A.shape[0], np.bool_)
-    ppe._anchored_rows(A.indptr, A.indices, A.data, ref_anchored)
+    pockets._anchored_rows(A.indptr, A.indices, A.data, ref_anchored)
     assert np.array_equal(A.anchored, ref_anchored)
     assert 0 < ref_anchored.sum() < A.shape[0]  # both kinds of row occur
 

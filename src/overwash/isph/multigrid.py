@@ -15,7 +15,8 @@ block count does not depend on the thread count, no thread reads another's fresh
 the dot products sum fixed blocks in order, so a solve gives the same bits with any number of
 threads. The cycle runs in float32
 (the matrix traffic halves; a preconditioner needs no more digits than CG's tolerance of
-~1e-6 sees), CG itself in float64. A kept hierarchy smooths its finest level with the
+~1e-6 sees), CG's vectors and sums in float64 (the PPE matrix itself is stored in float32,
+ppe._assemble). A kept hierarchy smooths its finest level with the
 matrix being solved (set_fine_operator): the coarse levels may lag the particles by many steps,
 the smoother may not. Measured on the basin's systems in docs/performance.md.
 """

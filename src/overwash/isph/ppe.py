@@ -33,6 +33,7 @@ import scipy.sparse.linalg as spla
 from numba import njit, prange
 
 from .multigrid import VCycle, pcg, sweep_block_size, true_relative_residual
+from .pockets import unanchored_rows
 from .pairs import mirrored_wall_pressure, ppe_coefficient
 
 log = logging.getLogger("overwash")
@@ -166,7 +167,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
         # By-products of the row while it is in cache: the multigrid smoother's inverse
         # diagonal (multigrid.VCycle.set_fine_operator) and whether the row is anchored, i.e.
-        # coupled to a Dirichlet row (diagonal above the off-diagonal sum; see unanchored_rows).
+        # coupled to a Dirichlet row (diagonal above the off-diagonal sum; see pockets.unanchored_rows).
         off = 0.0
         for a in range(start + 1, end):
             off += abs(vals[a])
@@ -231,82 +232,6 @@ def _surface_pressure(normal, div_r, n_fluid, rho0, gx, gy, dx, out):
             out[i] = rho0 * 0.5 * dx * max(-(gx * ox + gy * oy) / norm, 0.0)
         else:
             out[i] = 0.0
-
-
-@njit(parallel=True, cache=True)
-def _anchored_rows(indptr, cols, vals, anchored):
-    for i in prange(len(indptr) - 1):
-        diag = 0.0
-        off = 0.0
-        for k in range(indptr[i], indptr[i + 1]):
-            if cols[k] == i:
-                diag = vals[k]
-            else:
-                off += abs(vals[k])
-        # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
-        anchored[i] = diag - off > 1e-6 * abs(diag)
-
-
-SWEEPS_BEFORE_SEARCH = 4
-
-
-@njit(cache=True)
-def _reach(indptr, cols, anchored, reached):
-    """Rows connected to an anchored row in the matrix graph.
-
-    First sweeps in index order, alternately backward and forward, each marking the rows with a
-    marked neighbour: in water numbered along its longer extent with the free surface at the
-    high end of each column (geometry.fluid_points) the first backward sweep carries the mark
-    from the surface down every column, and a second finds nothing new. Sweeps stream through
-    the matrix in order; a breadth-first search reads it in a random order, which took 26 ms a
-    step at 2.6e5 particles. Where marks still spread after a few sweeps (water a sweep does
-    not cross in order, e.g. after a dam break has mixed the numbering), a breadth-first
-    search from the marked rows finishes. Either way the result is the connected set."""
-    n = len(indptr) - 1
-    for i in range(n):
-        reached[i] = anchored[i]
-    for sweep in range(SWEEPS_BEFORE_SEARCH):
-        changed = False
-        for t in range(n):
-            i = n - 1 - t if sweep % 2 == 0 else t
-            if reached[i]:
-                continue
-            for k in range(indptr[i], indptr[i + 1]):
-                if reached[cols[k]]:
-                    reached[i] = True
-                    changed = True
-                    break
-        if not changed:
-            return
-    queue = np.empty(n, dtype=np.int64)
-    tail = 0
-    for i in range(n):
-        if reached[i]:
-            queue[tail] = i
-            tail += 1
-    head = 0
-    while head < tail:
-        i = queue[head]
-        head += 1
-        for k in range(indptr[i], indptr[i + 1]):
-            j = cols[k]
-            if not reached[j]:
-                reached[j] = True
-                queue[tail] = j
-                tail += 1
-
-
-def unanchored_rows(A, anchored=None) -> np.ndarray:
-    """Rows in connected blocks of A (structurally symmetric) with no Dirichlet row and no row
-    coupled to one: one O(nnz) pass in Numba (scipy's connected components plus the row sums
-    took half of the assembly time at 2.6e5 unknowns)."""
-    n = A.shape[0]
-    if anchored is None:  # else the assembly's (_fill_rows), the same test on the same rows
-        anchored = np.empty(n, dtype=np.bool_)
-        _anchored_rows(A.indptr, A.indices, A.data, anchored)
-    reached = np.zeros(n, dtype=np.bool_)
-    _reach(A.indptr, A.indices, anchored, reached)
-    return np.nonzero(~reached)[0]
 
 
 def _density_args(n_fluid, kernel_density, div_r, density_relaxation):
