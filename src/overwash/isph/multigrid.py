@@ -438,7 +438,7 @@ def pcg(A, b, x0, precondition, tolerance, max_iterations, precondition_with_pro
             continue
         if rr <= target:
             break
-        with_product = preconditioned() and with_product
+        with_product = preconditioned() and with_product  # z always; w only until a restart
         rz_new = _dot(r, z)
         if with_product:
             _cg_directions(p, z, q, w, rz_new / rz)
