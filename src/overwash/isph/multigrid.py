@@ -314,15 +314,22 @@ class VCycle:
         if not self.levels:  # a system small enough to be its own coarsest level
             out[:] = self._coarse_solve(r)
             return
-        L0 = self.levels[0]
-        # the cycle is linear: run it on r / max|r| so that float32 holds any residual
+        scale = self._load_fine_rhs(r, out)
+        if scale is None:
+            return
+        self._cycle(0)
+        _scale_into(self.levels[0].x, scale, out)
+
+    def _load_fine_rhs(self, r, out):
+        """The fine level's right-hand side r / max|r|: the cycle is linear, and so scaled
+        float32 holds any residual. Returns the scale, or None with out = M r written already
+        (0 for r = 0, NaN for a non-finite r)."""
         scale = float(np.abs(r).max())
         if not np.isfinite(scale) or scale == 0.0:
             out[:] = r * 0.0 if scale == 0.0 else np.nan
-            return
-        _scale_into(r, 1.0 / scale, L0.b)
-        self._cycle(0)
-        _scale_into(L0.x, scale, out)
+            return None
+        _scale_into(r, 1.0 / scale, self.levels[0].b)
+        return scale
 
     def apply_with_product(self, r, z, w):
         """z = M r and w = A z, A the fine operator (set_fine_operator); False (and nothing
@@ -330,13 +337,11 @@ class VCycle:
         if not self.levels or self.levels[0].split is None:
             return False
         L = self.levels[0]
-        scale = float(np.abs(r).max())
-        if not np.isfinite(scale) or scale == 0.0:
-            z[:] = r * 0.0 if scale == 0.0 else np.nan
+        scale = self._load_fine_rhs(r, z)
+        if scale is None:
             w[:] = z
             return True
         s_cross, s_upper = L.split
-        _scale_into(r, 1.0 / scale, L.b)
         _forward_from_zero_split(L.indptr, s_cross, L.cols, L.vals, L.inv_diag, L.b, L.x,
                                  L.blocks)
         _residual_after_forward(L.indptr, s_cross, L.cols, L.vals, L.x, L.r)
