@@ -3,7 +3,7 @@ import numpy as np
 import pyamg
 import scipy.sparse.linalg as spla
 
-from overwash.isph.multigrid import VCycle, pcg
+from overwash.isph.multigrid import VCycle, _dot, pcg
 
 
 def _poisson(n):
@@ -123,13 +123,63 @@ def test_the_split_sweeps_give_the_cycle_and_its_product_with_the_matrix():
     r = rng.standard_normal(A.shape[0])
     z_plain, z, w = np.empty_like(r), np.empty_like(r), np.empty_like(r)
     vc.apply(r, z_plain)
-    assert vc.apply_with_product(r, z, w)
+    rz = vc.apply_with_product(r, z, w)
+    assert vc.levels[0].split[2].dtype == np.int16  # the renumbering reaches < 2^15 rows
     assert np.linalg.norm(z - z_plain) <= 1e-5 * np.linalg.norm(z_plain)
     Az = S.astype(np.float64) @ z
     assert np.linalg.norm(w - Az) <= 1e-5 * np.linalg.norm(Az)
+    assert rz == _dot(r, z)  # the fused dot: the same sum, bit for bit
+    # the same with max|r| given (as pcg gives it) instead of found
+    z2, w2 = np.empty_like(r), np.empty_like(r)
+    assert vc.apply_with_product(r, z2, w2, float(np.abs(r).max())) == rz
+    assert np.array_equal(z2, z) and np.array_equal(w2, w)
     # a matrix without the layout: no product, nothing claimed
     vc.set_fine_operator(sp.csr_matrix(S))
-    assert not vc.apply_with_product(r, z, w)
+    assert vc.apply_with_product(r, z, w) is None
+
+
+def test_split_sweeps_read_int32_offsets_where_rows_reach_far():
+    """Rows that reach 2^15 rows or more (a scattered numbering) get int32 column offsets,
+    and the cycle and its product are the same as with the columns themselves."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(6)
+    A = _poisson(190)  # 36,100 unknowns, scattered: reaches up to ~n
+    perm = rng.permutation(A.shape[0])
+    A = sp.csr_matrix(A[perm][:, perm])
+    S = _split_layout(A, rng)
+    vc = VCycle(pyamg.smoothed_aggregation_solver(S.sorted_indices(), symmetry="symmetric",
+                                                 max_coarse=50, smooth="energy"))
+    vc.set_fine_operator(S)
+    assert vc.levels[0].split[2].dtype == np.int32
+    r = rng.standard_normal(A.shape[0])
+    z_plain, z, w = np.empty_like(r), np.empty_like(r), np.empty_like(r)
+    vc.apply(r, z_plain)
+    assert vc.apply_with_product(r, z, w) is not None
+    assert np.linalg.norm(z - z_plain) <= 1e-5 * np.linalg.norm(z_plain)
+    Az = S.astype(np.float64) @ z
+    assert np.linalg.norm(w - Az) <= 1e-5 * np.linalg.norm(Az)
+
+
+def test_fused_cg_kernels_return_the_plain_dots_and_max():
+    """The dots and max|r| that CG's vector kernels return are those of _dot and numpy,
+    bit for bit, and a NaN in r shows in the max (the cycle's non-finite check)."""
+    from overwash.isph.multigrid import _cg_directions, _cg_update
+
+    rng = np.random.default_rng(7)
+    n = 10_007  # not a multiple of the 64 sum blocks
+    x, r, p, q, z, w = (rng.standard_normal(n) for _ in range(6))
+    r_ref = r - 0.3 * q
+    rr, rmax = _cg_update(x, r, p, q, 0.3)
+    assert np.array_equal(r, r_ref)
+    assert rr == _dot(r, r) and rmax == np.abs(r).max()
+    p_ref, q_ref = z + 0.7 * p, w + 0.7 * q
+    pq = _cg_directions(p, z, q, w, 0.7)
+    assert np.array_equal(p, p_ref) and np.array_equal(q, q_ref)
+    assert pq == _dot(p, q)
+    r[123] = np.nan
+    q[:] = 0.0
+    assert np.isnan(_cg_update(x, r, p, q, 0.0)[1])
 
 
 def test_pcg_with_the_product_from_the_cycle_converges_as_with_its_own():

@@ -340,17 +340,23 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     dwr = pair_dwr(pos, nb.offsets, nb.indices, n, h, 0)  # no surface_pass here: computed directly
     assert dwr[nb.offsets[27]:nb.offsets[28]].min() < 0.0  # the helper is not a no-op
     block = 20  # smoother blocks of 20 rows: rows reach into the neighbouring blocks
-    low, cross = np.empty(n, np.int64), np.empty(n, np.int64)
-    ppe._row_counts(pos, n, nb.offsets, nb.indices, dwr, surface, block, counts, low, cross)
+    low, cross, reach = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
+    ppe._row_counts(pos, n, nb.offsets, nb.indices, dwr, surface, block, counts, low, cross,
+                    reach)
     indptr = np.concatenate([[0], np.cumsum(counts)])
     cols = np.full(indptr[-1], -1, dtype=np.int32)  # sentinel: every slot must be written
+    dcols = np.full(indptr[-1], -9999, dtype=np.int16)
     vals = np.full(indptr[-1], np.nan, np.float32)
     rhs = np.empty(n)
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
                    h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
-                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, vals, rhs, block, low, cross,
+                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, dcols, vals, rhs, block, low, cross,
                    np.full(n, np.nan, np.float32), np.zeros(n, np.bool_))
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))
+    # the offsets the fine sweeps read are the columns, and reach bounds them
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    assert np.array_equal(dcols, cols - rows)
+    assert np.all(np.abs(cols - rows) <= reach[rows])
     # the layout the multigrid sweeps rely on: [diagonal | columns in the row's block below i |
     # columns outside the block | columns in the block above i]
     s_cross, s_upper = low, cross

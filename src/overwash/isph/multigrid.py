@@ -108,10 +108,28 @@ def _hybrid_gs_from_zero(indptr, cols, vals, inv_diag, b, x, n_blocks):
 # pre-smoothing sweep from zero then reads only the first part, the residual after it only
 # the other two, and the product A z that CG needs comes from the post-smoothing sweep and a
 # pass over the first two parts, instead of a product over the whole matrix: some 2.5 reads of
-# the fine matrix per iteration instead of 4 (docs/performance.md).
+# the fine matrix per iteration instead of 4 (docs/performance.md). These sweeps read each
+# column as its offset j - i, in int16 where every row's reach fits (a basin numbered column
+# by column reaches a few hundred rows): 6 bytes a non-zero instead of 8 on the solve's
+# largest traffic (ppe._fill_rows writes them; _column_offsets for any other matrix).
 
 @njit(parallel=True, cache=True)
-def _forward_from_zero_split(indptr, s_cross, cols, vals, inv_diag, b, x, n_blocks):
+def _column_offsets(indptr, cols, out):
+    for i in prange(len(indptr) - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            out[k] = cols[k] - i
+
+
+def column_offsets(indptr, cols) -> np.ndarray:
+    """cols - row as int16 where all fit, else int32 (the split sweeps' column format)."""
+    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    reach = int(np.abs(cols.astype(np.int64) - rows).max(initial=0))
+    out = np.empty(len(cols), np.int16 if reach < 2**15 else np.int32)
+    _column_offsets(indptr, cols, out)
+    return out
+
+@njit(parallel=True, cache=True)
+def _forward_from_zero_split(indptr, s_cross, dcols, vals, inv_diag, b, x, n_blocks):
     """_hybrid_gs_from_zero on the split layout: only in-block columns below i are non-zero."""
     n = len(b)
     size = (n + n_blocks - 1) // n_blocks
@@ -119,24 +137,24 @@ def _forward_from_zero_split(indptr, s_cross, cols, vals, inv_diag, b, x, n_bloc
         for i in range(blk * size, min(n, (blk + 1) * size)):
             s = b[i]
             for k in range(indptr[i] + 1, s_cross[i]):
-                s -= vals[k] * x[cols[k]]
+                s -= vals[k] * x[i + dcols[k]]
             x[i] = s * inv_diag[i]
 
 
 @njit(parallel=True, cache=True)
-def _residual_after_forward(indptr, s_cross, cols, vals, x, r):
+def _residual_after_forward(indptr, s_cross, dcols, vals, x, r):
     """b - A x after _forward_from_zero_split: row i's sweep made b_i equal to its diagonal
     and in-block lower terms, so what remains is the columns the sweep read as zero (outside
     the block, or above i). Equal to b - A x up to float32 rounding."""
     for i in prange(len(x)):
         s = x[i] - x[i]  # a zero of the level's dtype
         for k in range(s_cross[i], indptr[i + 1]):
-            s -= vals[k] * x[cols[k]]
+            s -= vals[k] * x[i + dcols[k]]
         r[i] = s
 
 
 @njit(parallel=True, cache=True)
-def _backward_split(indptr, s_cross, s_upper, cols, vals, inv_diag, b, x, x_old, delta,
+def _backward_split(indptr, s_cross, s_upper, dcols, vals, inv_diag, b, x, x_old, delta,
                     n_blocks):
     """The backward _hybrid_gs on the split layout, and delta = x - x_old."""
     n = len(b)
@@ -149,26 +167,35 @@ def _backward_split(indptr, s_cross, s_upper, cols, vals, inv_diag, b, x, x_old,
             i = hi - 1 - t
             s = b[i]
             for k in range(indptr[i] + 1, s_cross[i]):
-                s -= vals[k] * x[cols[k]]
+                s -= vals[k] * x[i + dcols[k]]
             for k in range(s_cross[i], s_upper[i]):
-                s -= vals[k] * x_old[cols[k]]
+                s -= vals[k] * x_old[i + dcols[k]]
             for k in range(s_upper[i], indptr[i + 1]):
-                s -= vals[k] * x[cols[k]]
+                s -= vals[k] * x[i + dcols[k]]
             x[i] = s * inv_diag[i]
             delta[i] = x[i] - x_old[i]
 
 
 @njit(parallel=True, cache=True)
-def _product_after_backward(indptr, s_upper, cols, vals, b, x, delta, scale, z, w):
-    """z = scale x and w = scale A x after _backward_split. Row i's sweep solved its equation
+def _product_after_backward(indptr, s_upper, dcols, vals, b, x, delta, scale, z, w, r):
+    """z = scale x and w = scale A x after _backward_split, and returns r . z (CG's next dot,
+    summed as in _dot, so without a pass of its own). Row i's sweep solved its equation
     with the values it read, so (A x)_i = b_i + sum of a_ij delta_j over the columns it read
     before they were final: those below i in its block, and those outside it."""
-    for i in prange(len(x)):
-        s = np.float64(b[i])  # summed in float64: CG's A p follows from this w
-        for k in range(indptr[i] + 1, s_upper[i]):
-            s += vals[k] * delta[cols[k]]
-        z[i] = scale * x[i]
-        w[i] = scale * s
+    n = len(x)
+    size = (n + N_BLOCKS - 1) // N_BLOCKS
+    part = np.zeros(N_BLOCKS)
+    for blk in prange(N_BLOCKS):
+        t = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            s = np.float64(b[i])  # summed in float64: CG's A p follows from this w
+            for k in range(indptr[i] + 1, s_upper[i]):
+                s += vals[k] * delta[i + dcols[k]]
+            z[i] = scale * x[i]
+            w[i] = scale * s
+            t += r[i] * z[i]
+        part[blk] = t
+    return part.sum()
 
 
 @njit(parallel=True, cache=True)
@@ -194,18 +221,25 @@ def _dot(a, b):
 
 @njit(parallel=True, cache=True)
 def _cg_update(x, r, p, q, alpha):
-    """x += alpha p, r -= alpha q; returns |r|^2 (summed as in _dot)."""
+    """x += alpha p, r -= alpha q; returns |r|^2 (summed as in _dot) and max |r| (NaN if r
+    holds one), the V-cycle's scale for r, without a pass of its own."""
     n = len(x)
     size = (n + N_BLOCKS - 1) // N_BLOCKS
     part = np.zeros(N_BLOCKS)
+    big = np.zeros(N_BLOCKS)
     for blk in prange(N_BLOCKS):
         s = 0.0
+        m = 0.0
         for i in range(blk * size, min(n, (blk + 1) * size)):
             x[i] += alpha * p[i]
             r[i] -= alpha * q[i]
             s += r[i] * r[i]
+            m = max(m, abs(r[i]))
         part[blk] = s
-    return part.sum()
+        big[blk] = m
+    rr = part.sum()
+    # a NaN in r makes |r|^2 NaN, but max() may skip it: report it through the max too
+    return rr, (big.max() if rr == rr else rr)
 
 
 @njit(parallel=True, cache=True)
@@ -216,10 +250,19 @@ def _cg_direction(p, z, beta):
 
 @njit(parallel=True, cache=True)
 def _cg_directions(p, z, q, w, beta):
-    """p = z + beta p and q = w + beta q: with w = A z, q stays A p without a product."""
-    for i in prange(len(p)):
-        p[i] = z[i] + beta * p[i]
-        q[i] = w[i] + beta * q[i]
+    """p = z + beta p and q = w + beta q: with w = A z, q stays A p without a product.
+    Returns p . q (summed as in _dot), CG's next dot."""
+    n = len(p)
+    size = (n + N_BLOCKS - 1) // N_BLOCKS
+    part = np.zeros(N_BLOCKS)
+    for blk in prange(N_BLOCKS):
+        s = 0.0
+        for i in range(blk * size, min(n, (blk + 1) * size)):
+            p[i] = z[i] + beta * p[i]
+            q[i] = w[i] + beta * q[i]
+            s += p[i] * q[i]
+        part[blk] = s
+    return part.sum()
 
 
 @njit(parallel=True, cache=True)
@@ -262,7 +305,13 @@ class _Level:
         split = getattr(A, "split", None)  # the PPE assembly's row layout, see above
         ok = (split is not None and len(split[0]) == A.shape[0]
               and split[2] == sweep_block_size(A.shape[0]))
-        self.split = split[:2] if ok else None
+        if ok:
+            dcols = split[3] if len(split) > 3 else None
+            if dcols is None or len(dcols) != A.nnz:
+                dcols = column_offsets(A.indptr, A.indices)
+            self.split = (split[0], split[1], dcols)
+        else:
+            self.split = None
         ready = getattr(A, "smoother_f32", None)  # the PPE assembly writes these on the way
         if ready is not None and ready[0].dtype == self.dtype and len(ready[0]) == A.nnz:
             self.vals, self.inv_diag = ready
@@ -320,37 +369,39 @@ class VCycle:
         self._cycle(0)
         _scale_into(self.levels[0].x, scale, out)
 
-    def _load_fine_rhs(self, r, out):
+    def _load_fine_rhs(self, r, out, scale=None):
         """The fine level's right-hand side r / max|r|: the cycle is linear, and so scaled
         float32 holds any residual. Returns the scale, or None with out = M r written already
-        (0 for r = 0, NaN for a non-finite r)."""
-        scale = float(np.abs(r).max())
+        (0 for r = 0, NaN for a non-finite r). scale: max|r| where the caller has it."""
+        if scale is None:
+            scale = float(np.abs(r).max())
         if not np.isfinite(scale) or scale == 0.0:
             out[:] = r * 0.0 if scale == 0.0 else np.nan
             return None
         _scale_into(r, 1.0 / scale, self.levels[0].b)
         return scale
 
-    def apply_with_product(self, r, z, w):
-        """z = M r and w = A z, A the fine operator (set_fine_operator); False (and nothing
-        written) where the fine level does not have the split row layout."""
+    def apply_with_product(self, r, z, w, scale=None):
+        """z = M r and w = A z, A the fine operator (set_fine_operator); returns r . z (as
+        _dot sums it), or None (and nothing written) where the fine level does not have the
+        split row layout. scale: max|r| where the caller has it."""
         if not self.levels or self.levels[0].split is None:
-            return False
+            return None
         L = self.levels[0]
-        scale = self._load_fine_rhs(r, z)
+        scale = self._load_fine_rhs(r, z, scale)
         if scale is None:
             w[:] = z
-            return True
-        s_cross, s_upper = L.split
-        _forward_from_zero_split(L.indptr, s_cross, L.cols, L.vals, L.inv_diag, L.b, L.x,
+            return _dot(r, z)
+        s_cross, s_upper, dcols = L.split
+        _forward_from_zero_split(L.indptr, s_cross, dcols, L.vals, L.inv_diag, L.b, L.x,
                                  L.blocks)
-        _residual_after_forward(L.indptr, s_cross, L.cols, L.vals, L.x, L.r)
+        _residual_after_forward(L.indptr, s_cross, dcols, L.vals, L.x, L.r)
         self._coarse_correction(0)
         # L.r, restricted already, takes x's change in the sweep
-        _backward_split(L.indptr, s_cross, s_upper, L.cols, L.vals, L.inv_diag, L.b, L.x, L.tmp,
+        _backward_split(L.indptr, s_cross, s_upper, dcols, L.vals, L.inv_diag, L.b, L.x, L.tmp,
                         L.r, L.blocks)
-        _product_after_backward(L.indptr, s_upper, L.cols, L.vals, L.b, L.x, L.r, scale, z, w)
-        return True
+        return _product_after_backward(L.indptr, s_upper, dcols, L.vals, L.b, L.x, L.r, scale,
+                                       z, w, r)
 
     def _cycle(self, k):
         L = self.levels[k]
@@ -386,11 +437,13 @@ def true_relative_residual(A, x, b, bnorm):
 def pcg(A, b, x0, precondition, tolerance, max_iterations, precondition_with_product=None,
         info=None):
     """CG on A x = b from x0, stopping at |r| <= tolerance |b| (the updated residual, as
-    scipy's cg). precondition(r, out) writes M r into out. precondition_with_product(r, z, w),
-    where given, writes z = M r and w = A z and returns True, or False where it cannot (then
-    precondition and a product are used); CG's product A p then follows from
-    A p = A z + beta A p_old. Returns x, iterations; info (a dict), where given, gets
-    "true_residual" (|b - A x| / |b|) when the solve computed it on the way."""
+    scipy's cg). precondition(r, out) writes M r into out. precondition_with_product(r, z, w,
+    scale), where given, writes z = M r and w = A z and returns r . z, or None where it cannot
+    (then precondition and a product are used); CG's product A p then follows from
+    A p = A z + beta A p_old. scale is max|r|, which the update of r finds on the way; the dots
+    come out of the kernels that write their vectors (the same sums as _dot), so the fused
+    and the plain loop give the same bits. Returns x, iterations; info (a dict), where given,
+    gets "true_residual" (|b - A x| / |b|) when the solve computed it on the way."""
     indptr, cols, vals = A.indptr, A.indices, A.data
     x = np.array(x0, dtype=np.float64)
     r = np.empty_like(x)
@@ -404,26 +457,31 @@ def pcg(A, b, x0, precondition, tolerance, max_iterations, precondition_with_pro
     q = np.empty_like(x)
     w = np.empty_like(x) if precondition_with_product is not None else None
 
-    def preconditioned():  # z = M r, and w = A z where the preconditioner gives it
-        if w is not None and precondition_with_product(r, z, w):
-            return True
+    def preconditioned(scale=None):
+        """z = M r, and w = A z where the preconditioner gives it; returns (w given, r . z)."""
+        if w is not None:
+            rz = precondition_with_product(r, z, w, scale)
+            if rz is not None:
+                return True, rz
         precondition(r, z)
-        return False
+        return False, _dot(r, z)
 
-    with_product = preconditioned()
+    with_product, rz = preconditioned()
     p = z.copy()
     if with_product:
         q[:] = w
-    rz = _dot(r, z)
+    pq = None  # p . q where the last kernel to write p and q summed it
     it = 0
     while it < max_iterations:
         if not with_product:
             _spmv(indptr, cols, vals, p, q)
-        pq = _dot(p, q)
+            pq = None
+        if pq is None:
+            pq = _dot(p, q)
         if not np.isfinite(pq) or pq <= 0.0:
             x[:] = np.nan  # breakdown: the caller's fallback takes over
             return x, it
-        rr = _cg_update(x, r, p, q, rz / pq)
+        rr, rmax = _cg_update(x, r, p, q, rz / pq)
         it += 1
         if rr <= target and with_product:
             # The product from the cycle carries float32 rounding (~1e-6 of A p), so the
@@ -443,10 +501,10 @@ def pcg(A, b, x0, precondition, tolerance, max_iterations, precondition_with_pro
             continue
         if rr <= target:
             break
-        with_product = preconditioned() and with_product  # z always; w only until a restart
-        rz_new = _dot(r, z)
+        got_product, rz_new = preconditioned(rmax)  # z always; w used only until a restart
+        with_product = got_product and with_product
         if with_product:
-            _cg_directions(p, z, q, w, rz_new / rz)
+            pq = _cg_directions(p, z, q, w, rz_new / rz)
         else:
             _cg_direction(p, z, rz_new / rz)
         rz = rz_new

@@ -42,12 +42,14 @@ FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) ful
 
 
 @njit(parallel=True, cache=True)
-def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low, cross):
+def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low, cross,
+                reach):
     """Entries of each row; low: of them in the row's smoother block below the diagonal,
-    cross: outside the block (the row layout of _fill_rows)."""
+    cross: outside the block (the row layout of _fill_rows); reach: the largest |j - i|."""
     for i in prange(n_fluid):
         low[i] = 0
         cross[i] = 0
+        reach[i] = 0
         if surface[i] == 1:
             counts[i] = 1
             continue
@@ -65,6 +67,7 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts
             # those zeros made up to a fifth of the matrix in a moving wave)
             if (rx * rx + ry * ry) * dwr[s] != 0.0:
                 k += 1
+                reach[i] = max(reach[i], abs(j - i))
                 if j < lo or j >= hi:
                     cross[i] += 1
                 elif j < i:
@@ -75,19 +78,20 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts
 @njit(parallel=True, cache=True)
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
                gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
-               band_width, dirichlet, indptr, cols, vals, rhs, block_size, low, cross,
+               band_width, dirichlet, indptr, cols, dcols, vals, rhs, block_size, low, cross,
                inv_diag32, anchored):
     """Rows of the PPE. Each row is stored in the order that the multigrid sweeps read it
     (multigrid.VCycle.apply_with_product): [diagonal | columns in the row's smoother block
     below i | columns outside the block | columns in the block above i]. low and cross come
     from _row_counts and are turned into the positions where the second and third parts
-    start."""
+    start. dcols gets each column as j - i, the form those sweeps read."""
     eps2 = (1e-3 * h) ** 2
     for i in prange(n_fluid):
         start = indptr[i]
         end = indptr[i + 1]
         if surface[i] == 1:
             cols[start] = i
+            dcols[start] = 0
             vals[start] = 1.0
             rhs[i] = dirichlet[i]
             low[i] = end
@@ -120,14 +124,17 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 if surface[j] == 0:
                     if j < lo or j >= hi:
                         cols[kc] = j
+                        dcols[kc] = j - i
                         vals[kc] = c
                         kc += 1
                     elif j < i:
                         cols[k] = j
+                        dcols[k] = j - i
                         vals[k] = c
                         k += 1
                     else:
                         cols[ku] = j
+                        dcols[ku] = j - i
                         vals[ku] = c
                         ku += 1
                 else:
@@ -139,6 +146,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                                            -rx, -ry)
                 known -= c * H
         cols[start] = i
+        dcols[start] = 0
         if diag <= 0.0:
             # an inner particle without fluid neighbours would give a zero row: pin p = 0
             vals[start] = 1.0
@@ -249,13 +257,16 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     block_size = sweep_block_size(n_fluid)
     low = np.empty(n_fluid, dtype=np.int64)
     cross = np.empty(n_fluid, dtype=np.int64)
+    reach = np.empty(n_fluid, dtype=np.int64)
     _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, block_size, counts, low,
-                cross)
+                cross, reach)
     indptr = np.empty(n_fluid + 1, dtype=np.int64)
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
     nnz = int(indptr[-1])
     cols = np.empty(nnz, dtype=np.int32)
+    # the columns again as offsets j - i for the multigrid's fine sweeps (multigrid.py)
+    dcols = np.empty(nnz, np.int16 if reach.max(initial=0) < 2**15 else np.int32)
     # The coefficients are stored in float32, one copy for CG and the multigrid smoother alike
     # (a float64 matrix and a float32 copy for the smoother were 8 bytes a non-zero more).
     # Rounding them moved the solution of captured wave and dam-break systems by 2-7e-6 of its
@@ -268,15 +279,15 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     anchored = np.empty(n_fluid, dtype=np.bool_)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
-               density_relaxation, band_start, band_width, dirichlet, indptr, cols, vals, rhs,
-               block_size, low, cross, inv_diag32, anchored)
+               density_relaxation, band_start, band_width, dirichlet, indptr, cols, dcols, vals,
+               rhs, block_size, low, cross, inv_diag32, anchored)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if small else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False
     # carried on the matrix so that they go wherever it goes (and die with it); anything that
     # builds a new matrix from A loses them and the smoother converts that matrix itself
     A.smoother_f32 = (vals, inv_diag32)
-    A.split = (low, cross, block_size)
+    A.split = (low, cross, block_size, dcols)
     A.anchored = anchored
     return A, rhs
 
