@@ -128,6 +128,7 @@ def column_offsets(indptr, cols) -> np.ndarray:
     _column_offsets(indptr, cols, out)
     return out
 
+
 @njit(parallel=True, cache=True)
 def _forward_from_zero_split(indptr, s_cross, dcols, vals, inv_diag, b, x, n_blocks):
     """_hybrid_gs_from_zero on the split layout: only in-block columns below i are non-zero."""
