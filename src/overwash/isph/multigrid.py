@@ -111,22 +111,12 @@ def _hybrid_gs_from_zero(indptr, cols, vals, inv_diag, b, x, n_blocks):
 # the fine matrix per iteration instead of 4 (docs/performance.md). These sweeps read each
 # column as its offset j - i, in int16 where every row's reach fits (a basin numbered column
 # by column reaches a few hundred rows): 6 bytes a non-zero instead of 8 on the solve's
-# largest traffic (ppe._fill_rows writes them; _column_offsets for any other matrix).
-
-@njit(parallel=True, cache=True)
-def _column_offsets(indptr, cols, out):
-    for i in prange(len(indptr) - 1):
-        for k in range(indptr[i], indptr[i + 1]):
-            out[k] = cols[k] - i
-
+# largest traffic (ppe._fill_rows writes them; column_offsets for any other matrix).
 
 def column_offsets(indptr, cols) -> np.ndarray:
     """cols - row as int16 where all fit, else int32 (the split sweeps' column format)."""
-    rows = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
-    reach = int(np.abs(cols.astype(np.int64) - rows).max(initial=0))
-    out = np.empty(len(cols), np.int16 if reach < 2**15 else np.int32)
-    _column_offsets(indptr, cols, out)
-    return out
+    d = cols.astype(np.int64) - np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    return d.astype(np.int16 if np.abs(d).max(initial=0) < 2**15 else np.int32)
 
 
 @njit(parallel=True, cache=True)
@@ -177,6 +167,15 @@ def _backward_split(indptr, s_cross, s_upper, dcols, vals, inv_diag, b, x, x_old
             delta[i] = x[i] - x_old[i]
 
 
+@njit(cache=True, inline="always")
+def _sum_block(blk, n):
+    """Rows [lo, hi) of the blk-th of the N_BLOCKS fixed blocks in which every CG sum is
+    taken, block by block in order: the same sum with any thread count (a prange reduction
+    would depend on how the iterations were split)."""
+    size = (n + N_BLOCKS - 1) // N_BLOCKS
+    return blk * size, min(n, (blk + 1) * size)
+
+
 @njit(parallel=True, cache=True)
 def _product_after_backward(indptr, s_upper, dcols, vals, b, x, delta, scale, z, w, r):
     """z = scale x and w = scale A x after _backward_split, and returns r . z (CG's next dot,
@@ -184,11 +183,11 @@ def _product_after_backward(indptr, s_upper, dcols, vals, b, x, delta, scale, z,
     with the values it read, so (A x)_i = b_i + sum of a_ij delta_j over the columns it read
     before they were final: those below i in its block, and those outside it."""
     n = len(x)
-    size = (n + N_BLOCKS - 1) // N_BLOCKS
     part = np.zeros(N_BLOCKS)
     for blk in prange(N_BLOCKS):
         t = 0.0
-        for i in range(blk * size, min(n, (blk + 1) * size)):
+        lo, hi = _sum_block(blk, n)
+        for i in range(lo, hi):
             s = np.float64(b[i])  # summed in float64: CG's A p follows from this w
             for k in range(indptr[i] + 1, s_upper[i]):
                 s += vals[k] * delta[i + dcols[k]]
@@ -207,14 +206,12 @@ def _scale_into(src, factor, dst):
 
 @njit(parallel=True, cache=True)
 def _dot(a, b):
-    # fixed blocks summed in order: the same sum with any thread count (a prange reduction
-    # would depend on how the iterations were split)
     n = len(a)
-    size = (n + N_BLOCKS - 1) // N_BLOCKS
     part = np.zeros(N_BLOCKS)
     for blk in prange(N_BLOCKS):
         s = 0.0
-        for i in range(blk * size, min(n, (blk + 1) * size)):
+        lo, hi = _sum_block(blk, n)
+        for i in range(lo, hi):
             s += a[i] * b[i]
         part[blk] = s
     return part.sum()
@@ -225,13 +222,13 @@ def _cg_update(x, r, p, q, alpha):
     """x += alpha p, r -= alpha q; returns |r|^2 (summed as in _dot) and max |r| (NaN if r
     holds one), the V-cycle's scale for r, without a pass of its own."""
     n = len(x)
-    size = (n + N_BLOCKS - 1) // N_BLOCKS
     part = np.zeros(N_BLOCKS)
     big = np.zeros(N_BLOCKS)
     for blk in prange(N_BLOCKS):
         s = 0.0
         m = 0.0
-        for i in range(blk * size, min(n, (blk + 1) * size)):
+        lo, hi = _sum_block(blk, n)
+        for i in range(lo, hi):
             x[i] += alpha * p[i]
             r[i] -= alpha * q[i]
             s += r[i] * r[i]
@@ -254,11 +251,11 @@ def _cg_directions(p, z, q, w, beta):
     """p = z + beta p and q = w + beta q: with w = A z, q stays A p without a product.
     Returns p . q (summed as in _dot), CG's next dot."""
     n = len(p)
-    size = (n + N_BLOCKS - 1) // N_BLOCKS
     part = np.zeros(N_BLOCKS)
     for blk in prange(N_BLOCKS):
         s = 0.0
-        for i in range(blk * size, min(n, (blk + 1) * size)):
+        lo, hi = _sum_block(blk, n)
+        for i in range(lo, hi):
             p[i] = z[i] + beta * p[i]
             q[i] = w[i] + beta * q[i]
             s += p[i] * q[i]
