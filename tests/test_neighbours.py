@@ -126,3 +126,28 @@ def test_single_cell_grid():
     assert grid.ncx == grid.ncy == 1
     nl = grid.build(pos, 0.2)
     assert _as_sets(nl, len(pos)) == brute_force_neighbours(pos, 0.2)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_per_particle_skin_matches_brute_force(seed):
+    """With skins s, a pair is listed iff it is closer than min(radius, base + s_i + s_j)."""
+    rng = np.random.default_rng(seed)
+    pos = np.ascontiguousarray(_clustered(rng, 600))
+    n = len(pos)
+    base, radius = 0.02, CELL
+    skin = rng.choice([0.0, 0.002, 0.01, 0.05], n)  # the last one reaches the cap
+    nl = CellGrid(BOUNDS, CELL, n).build(pos, radius, base, skin)
+    _check_structure(nl, n)
+    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+    ref = d < np.minimum(radius, base + skin[:, None] + skin[None, :])
+    got = np.zeros((n, n), dtype=bool)
+    got[np.repeat(np.arange(n), np.diff(nl.offsets)), nl.indices] = True
+    assert np.array_equal(got, ref)
+    # not vacuous: the skins changed which pairs are in, both ways from base and from radius
+    assert ref.sum() < (d < radius).sum() and ref.sum() > (d < base).sum()
+    # the same rows (and order) as a plain build, less the pairs the skins leave out
+    plain = CellGrid(BOUNDS, CELL, n).build(pos, radius)
+    for i in range(0, n, 37):
+        row = plain.indices[plain.offsets[i]:plain.offsets[i + 1]]
+        keep = row[ref[i, row]]
+        assert np.array_equal(nl.indices[nl.offsets[i]:nl.offsets[i + 1]], keep)

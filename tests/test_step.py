@@ -40,3 +40,44 @@ def test_a_step_cut_short_does_not_kick_the_water(tmp_path):
     u0 = sim2.particles.vel[:nf].copy()
     sim2.step.advance(sim2.t, 1e-3 * dt)
     assert np.abs(sim2.particles.vel[:nf] - u0).max() > 100.0 * du_short
+
+
+def test_neighbour_list_holds_every_pair_the_step_needs(tmp_path):
+    """Each particle's own skin (isph/step.py::particle_skin) replaces one skin sized by the
+    fastest particle. The list built at r^n must still hold every pair closer than 2h at r*
+    (the pressure solve) and at r^{n+1} (wall contact, shifting): checked against a
+    brute-force search over steps of the collapsing dam break, where speeds range from 0 to
+    ~2 m/s."""
+    from overwash.kernels import SUPPORT
+
+    sim = _dam_break(tmp_path, "c")
+    st, p = sim.step, sim.particles
+    radius = SUPPORT * st.h
+    captured = {}
+    build = st.grid.build
+
+    def spy(pos, *args):
+        nl = build(pos, *args)
+        captured["radius"] = args[0]  # 2h plus the skin of two of the fastest particles
+        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+        captured["one_skin"] = int((d < args[0]).sum())
+        captured["rows"] = np.repeat(np.arange(len(pos)), np.diff(nl.offsets))
+        captured["cols"] = nl.indices.copy()
+        return nl
+
+    st.grid.build = spy
+    for _ in range(5):
+        dt, _ = st.stable_dt()
+        st.advance(sim.t, dt, dt_ref=dt)
+        sim.t += dt
+        listed = set(zip(captured["rows"].tolist(), captured["cols"].tolist()))
+        for pos in (st.pos_star, p.pos):
+            # the shift has moved p.pos after the corrector; at most 0.2 dx (MAX_SHIFT), which
+            # the check allows for
+            d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+            need = np.argwhere(d[: p.n_fluid] < radius - (0.2 * p.dx if pos is p.pos else 0.0))
+            missing = [(i, j) for i, j in need.tolist() if (i, j) not in listed]
+            assert not missing, missing[:5]
+        # not vacuous: the water is moving, and the list is shorter than one skin for all
+        assert np.sqrt((p.vel ** 2).sum(axis=1)).max() > 1.0
+        assert len(listed) < 0.97 * captured["one_skin"]

@@ -34,7 +34,7 @@ log = logging.getLogger("overwash")
 FORMAT_VERSION = 1
 PATTERN = re.compile(r"^checkpoint_(\d+)\.h5$")
 # ISPHStep attributes that are scratch space rewritten before they are read in every step
-STEP_SCRATCH = {"_dwr"}
+STEP_SCRATCH = {"_dwr", "_skin"}
 
 
 class CheckpointError(RuntimeError):

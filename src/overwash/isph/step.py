@@ -4,16 +4,21 @@
     -> boundaries to t^{n+theta} -> div u*, rho*, free surface at r* (Eqs. 17, 38)
     -> PPE assemble + solve (Eqs. 19-21) -> corrector (Eqs. 22-24) -> shifting (optional)
 
-One neighbour list serves the whole step: its radius is 2h plus a skin that covers the largest
-relative displacement of two particles within the step (2 u_max dt), so pairs that come within
-2h at r* are all present.
+One neighbour list serves the whole step: pairs that come within 2h at r* or r^{n+1} must all be
+in it. Each particle gets a skin that bounds its own displacement over the step (particle_skin),
+and a pair is listed when closer than 2h + s_i + s_j, at most 2h plus the skin of two of the
+fastest particles (2 u_max dt + ...). In a breaking wave the fastest particles move at 3-4 times
+the speed of the rest; one skin for all made the list 27 pairs a particle instead of 21 (the
+paper's case at 5 mm, t = 6.3 s), and every pair pass paid for the difference.
 """
 from __future__ import annotations
 
 import time
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit, prange
 
 from ..bodies.paddle import PaddleMotion
 from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
@@ -33,6 +38,22 @@ from .timestep import gravity_wave_limit, stable_dt
 
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
+
+
+SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's accelerations may add
+
+
+@njit(parallel=True, cache=True)
+def particle_skin(vel, acc, wall_acc, n_fluid, dt, g, margin, skin):
+    """How far each particle can move within the step: |u| dt + (g + |a|) dt^2 + margin, with
+    a the last step's acceleration (fluid) or the wall's (paddle, plate)."""
+    for i in prange(vel.shape[0]):
+        if i < n_fluid:
+            a = math.sqrt(acc[i, 0] ** 2 + acc[i, 1] ** 2)
+        else:
+            a = math.sqrt(wall_acc[i, 0] ** 2 + wall_acc[i, 1] ** 2)
+        u = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        skin[i] = u * dt + (g + a) * dt * dt + margin
 
 
 @dataclass
@@ -94,6 +115,7 @@ class ISPHStep:
         # pressure gradient and the plate's forces it is rounded at 6e-8; at 10^6 particles the
         # float64 cache was 300 of the ~1900 bytes a particle (docs/performance.md)
         self._dwr = np.empty(0, dtype=np.float32)
+        self._skin = np.empty(0)  # per-particle skin of the neighbour list (particle_skin)
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
         fy = particles.pos[:nf, 1]
@@ -240,7 +262,11 @@ class ISPHStep:
         speed = np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max(initial=0.0)
         self.u_max = max(speed, self._paddle_speed_max, self._plate_speed())
         skin = min(MAX_SKIN * h, 2.0 * (self.u_max + abs(self.g[1]) * dt) * dt + 0.05 * h)
-        nbrs = self.grid.build(p.pos, SUPPORT * h + skin)
+        if len(self._skin) != p.n:
+            self._skin = np.empty(p.n)
+        particle_skin(p.vel, self.acc, p.wall_acc, nf, dt, abs(self.g[1]), SKIN_MARGIN * h,
+                      self._skin)
+        nbrs = self.grid.build(p.pos, SUPPORT * h + skin, SUPPORT * h, self._skin)
         if len(self._dwr) < nbrs.n_pairs:
             self._dwr = np.empty(int(1.2 * nbrs.n_pairs) + 16, dtype=np.float32)
         dwr = self._dwr  # per-pair dW/dr / r at r*, from surface_pass
