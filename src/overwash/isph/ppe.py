@@ -60,12 +60,11 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts
             j = indices[s]
             if j == i or j >= n_fluid or surface[j] != 0:
                 continue
-            rx = pos[i, 0] - pos[j, 0]
-            ry = pos[i, 1] - pos[j, 1]
-            # the same test as _fill_rows: F = r^2 dW/dr / r = 0 for a coincident pair (no
-            # direction) and for a pair in the list's skin, beyond the support at r* (storing
-            # those zeros made up to a fifth of the matrix in a moving wave)
-            if (rx * rx + ry * ry) * dwr[s] != 0.0:
+            # the same test as _fill_rows, F = r^2 dW/dr / r != 0, without reading the
+            # positions: surface_pass wrote dwr = 0 for a coincident pair (no direction), and
+            # dwr = 0 is a pair in the list's skin, beyond the support at r* (storing those
+            # zeros made up to a fifth of the matrix in a moving wave)
+            if dwr[s] != 0.0:
                 k += 1
                 reach[i] = max(reach[i], abs(j - i))
                 if j < lo or j >= hi:
@@ -110,14 +109,12 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
         cross[i] = ku
         for s in range(offsets[i], offsets[i + 1]):
             j = indices[s]
-            if j == i:
+            if j == i or dwr[s] == 0.0:  # coincident, or beyond the support (_row_counts)
                 continue
             rx = pos[i, 0] - pos[j, 0]
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
             F = r2 * dwr[s]
-            if F == 0.0:  # coincident, or beyond the support (see _row_counts)
-                continue
             if j < n_fluid:
                 c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
                 diag -= c
