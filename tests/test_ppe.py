@@ -12,7 +12,7 @@ from overwash.geometry import build_particles
 from overwash.isph import pockets, ppe
 from overwash.isph.corrector import pressure_acceleration
 from overwash.isph.free_surface import DIVERGENCE, surface_pass
-from overwash.isph.ppe import PressureSolveError, PressureSolver, assemble
+from overwash.isph.ppe import AssemblyBuffers, PressureSolveError, PressureSolver, assemble
 from overwash.isph.predictor import effective_viscosity, predict
 from overwash.kernels import KERNEL_IDS, SUPPORT, kernel_dwdr
 from overwash.neighbours import CellGrid
@@ -536,3 +536,34 @@ def test_float32_setup_that_breaks_falls_back_to_float64(monkeypatch):
     assert dtypes == [np.float32, np.float64]
     assert solver._ml_source.dtype == np.float64
     assert info.residual <= 1e-6 and np.linalg.norm(A @ x - b) <= 1e-6 * np.linalg.norm(b)
+
+
+def test_reused_buffers_give_the_matrix_of_fresh_ones():
+    """The time loop assembles into the same AssemblyBuffers every step; a second system built
+    in them (other velocities, other free surface) must be exactly what fresh arrays give,
+    whatever the first one left there."""
+    b = box()
+    p = b.p
+    buffers = AssemblyBuffers()
+    out1, A1, b1 = b.made_up_flow()
+    vel2 = np.zeros((p.n, 2))
+    vel2[: p.n_fluid, 0] = 0.2 * np.cos(3.0 * p.pos[: p.n_fluid, 1])
+    out2 = b.surface(p.pos, vel2, 2e-3)
+    out2["surface"][: 40] = 1  # another set of Dirichlet rows: another sparsity pattern
+    for out, dt in ((out1, 1e-3), (out2, 2e-3), (out1, 1e-3)):
+        fresh, rhs_fresh = assemble(p.pos, p.n_fluid, b.nb, out["dwr"], out["surface"],
+                                    out["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
+                                    out["div_u"], dt)
+        kept, rhs_kept = assemble(p.pos, p.n_fluid, b.nb, out["dwr"], out["surface"],
+                                  out["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
+                                  out["div_u"], dt, buffers=buffers)
+        for name in ("indptr", "indices", "data"):
+            assert np.array_equal(getattr(fresh, name), getattr(kept, name)), name
+        assert np.array_equal(rhs_fresh, rhs_kept)
+        for x, y in zip(fresh.split[:2] + fresh.split[3:], kept.split[:2] + kept.split[3:]):
+            assert np.array_equal(x, y)
+        assert np.array_equal(fresh.anchored, kept.anchored)
+    assert fresh.nnz != assemble(p.pos, p.n_fluid, b.nb, out2["dwr"], out2["surface"],
+                                 out2["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
+                                 out2["div_u"], 2e-3)[0].nnz  # the two patterns differ
+    assert kept.data.base is not None  # built in the buffers, not in arrays of its own

@@ -187,8 +187,11 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
-             surface_pressure=None, band=(0.0, 0.0)):
+             surface_pressure=None, band=(0.0, 0.0), buffers=None):
     """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below).
+
+    buffers: an AssemblyBuffers to build the matrix in (reused by the time loop); default
+    fresh arrays.
 
     surface_pressure: the Dirichlet value of each free-surface row (default 0); see
     :func:`surface_pressure`. band: (threshold, width) of div r over which inner rows blend
@@ -198,7 +201,7 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
     extra = extra + (float(band[0]), float(band[1]) if div_r is not None else 0.0,
                      np.zeros(n_fluid) if surface_pressure is None else surface_pressure)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                       wall_acc, div_u, dt, *extra)
+                       wall_acc, div_u, dt, *extra, buffers=buffers)
     floating = unanchored_rows(A, A.anchored)
     if len(floating):
         # A pocket of water touching only walls (a few particles trapped in a corner, or spray
@@ -206,7 +209,7 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         # Such pockets are tiny; treat them as free surface.
         surface[floating] = 1
         A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                           wall_acc, div_u, dt, *extra)
+                           wall_acc, div_u, dt, *extra, buffers=buffers)
     return A, rhs
 
 
@@ -246,34 +249,53 @@ def _density_args(n_fluid, kernel_density, div_r, density_relaxation):
     return kernel_density, dr, float(density_relaxation)
 
 
+class AssemblyBuffers:
+    """The assembly's arrays, kept from one step to the next (grown with headroom when too
+    small). Fresh ones each step cost the first touch of ~50 MB of new memory at 2.6e5
+    particles, and held the last step's matrix beside the new one until it was replaced.
+    The matrix that `assemble` returns lives in these arrays: the next assembly with the same
+    buffers overwrites it (the solver's hierarchy keeps a copy of its own)."""
+
+    def __init__(self):
+        self._arrays = {}
+
+    def __call__(self, name, size, dtype):
+        a = self._arrays.get(name)
+        if a is None or a.dtype != dtype or len(a) < size:
+            a = np.empty(int(1.2 * size) + 16, dtype=dtype)
+            self._arrays[name] = a
+        return a[:size]
+
+
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
-              dirichlet):
-    counts = np.empty(n_fluid, dtype=np.int64)
+              dirichlet, buffers=None):
+    new = AssemblyBuffers() if buffers is None else buffers
+    counts = new("counts", n_fluid, np.int64)
     # the split layout of the rows (_fill_rows), for the blocks of the finest smoother
     block_size = sweep_block_size(n_fluid)
-    low = np.empty(n_fluid, dtype=np.int64)
-    cross = np.empty(n_fluid, dtype=np.int64)
-    reach = np.empty(n_fluid, dtype=np.int64)
+    low = new("low", n_fluid, np.int64)
+    cross = new("cross", n_fluid, np.int64)
+    reach = new("reach", n_fluid, np.int64)
     _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, block_size, counts, low,
                 cross, reach)
-    indptr = np.empty(n_fluid + 1, dtype=np.int64)
+    indptr = new("indptr", n_fluid + 1, np.int64)
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
     nnz = int(indptr[-1])
-    cols = np.empty(nnz, dtype=np.int32)
+    cols = new("cols", nnz, np.int32)
     # the columns again as offsets j - i for the multigrid's fine sweeps (multigrid.py)
-    dcols = np.empty(nnz, np.int16 if reach.max(initial=0) < 2**15 else np.int32)
+    dcols = new("dcols", nnz, np.int16 if reach.max(initial=0) < 2**15 else np.int32)
     # The coefficients are stored in float32, one copy for CG and the multigrid smoother alike
     # (a float64 matrix and a float32 copy for the smoother were 8 bytes a non-zero more).
     # Rounding them moved the solution of captured wave and dam-break systems by 2-7e-6 of its
     # norm (<= 0.4 Pa of 4e4) and left a residual of 3-11e-7 |b| against the float64 matrix,
     # far below the tolerance of 1e-5 (docs/numerics.md, "Pressure solvers").
-    vals = np.empty(nnz, dtype=np.float32)
-    rhs = np.empty(n_fluid)
+    vals = new("vals", nnz, np.float32)
+    rhs = new("rhs", n_fluid, np.float64)
     small = nnz < 2**31
-    inv_diag32 = np.empty(n_fluid, dtype=np.float32)
-    anchored = np.empty(n_fluid, dtype=np.bool_)
+    inv_diag32 = new("inv_diag32", n_fluid, np.float32)
+    anchored = new("anchored", n_fluid, np.bool_)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
                density_relaxation, band_start, band_width, dirichlet, indptr, cols, dcols, vals,

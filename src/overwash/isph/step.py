@@ -31,7 +31,7 @@ from ..neighbours import CellGrid
 from ..particles import PADDLE, PLATE, Particles
 from .corrector import correct, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
-from .ppe import PressureSolver, assemble, surface_pressure
+from .ppe import AssemblyBuffers, PressureSolver, assemble, surface_pressure
 from .predictor import effective_viscosity, predict
 from .shifting import SHIFTING_LAWS, max_stable_diffusivity, shift
 from .timestep import gravity_wave_limit, stable_dt
@@ -116,6 +116,7 @@ class ISPHStep:
         # float64 cache was 300 of the ~1900 bytes a particle (docs/performance.md)
         self._dwr = np.empty(0, dtype=np.float32)
         self._skin = np.empty(0)  # per-particle skin of the neighbour list (particle_skin)
+        self._ppe_buffers = AssemblyBuffers()  # the PPE matrix's arrays, reused every step
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
         fy = particles.pos[:nf, 1]
@@ -306,7 +307,8 @@ class ISPHStep:
                         surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
                         if s.surface_pressure == "offset" else None,
                         band=(s.free_surface_threshold, s.free_surface_band)
-                        if s.free_surface == "divergence" else (0.0, 0.0))
+                        if s.free_surface == "divergence" else (0.0, 0.0),
+                        buffers=self._ppe_buffers)
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
         x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf])
