@@ -53,7 +53,9 @@ def particle_skin(vel, acc, wall_acc, n_fluid, dt, g, margin, skin):
         else:
             a = math.sqrt(wall_acc[i, 0] ** 2 + wall_acc[i, 1] ** 2)
         u = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-        skin[i] = u * dt + (g + a) * dt * dt + margin
+        s = u * dt + (g + a) * dt * dt + margin
+        # a non-finite state (which the guards then report) falls back to the one-skin radius
+        skin[i] = s if s < 1e300 else 1e300
 
 
 @dataclass
