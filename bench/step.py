@@ -1,16 +1,25 @@
 """Cost of one ISPH time step in the paper's T = 1.5 s wave basin.
 
     python bench/step.py --n 260000 --steps 20
+    python bench/step.py --from-run RUN_DIR --steps 15
 
 Builds cases/wave_T1.5.toml at the dx that gives about N particles (fluid + boundary), runs
 --warmup steps (JIT compilation, first multigrid setup), then times --steps steps from the
 start of the run (paddle moving, water at rest). Prints the mean cost per step with its
 breakdown and ends with `particle_steps_per_s=<number>`. A benchmark, not a test.
+
+The start of a run is its cheapest part (few PPE iterations, short pair lists). --from-run
+instead resumes the newest checkpoint of a run directory (any case; a copy in a temporary
+directory, so the run itself is not touched) and times the steps from there: e.g. the
+paper's case at 5 mm in its breaking phase (docs/performance.md, "Session 13"). The
+hierarchy rebuilt on resume is the one the run had, so the first steps are not a fresh start.
 """
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -25,23 +34,56 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--warmup", type=int, default=3)
     ap.add_argument("--case", type=Path, default=ROOT / "cases" / "wave_T1.5.toml")
+    ap.add_argument("--from-run", type=Path, default=None,
+                    help="time steps from this run directory's newest checkpoint instead")
     a = ap.parse_args(argv)
+    if a.from_run is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            return _run(a, *_resumed(a.from_run, Path(tmp)))
+    return _run(a, *_at_rest(a))
 
+
+def _at_rest(a):
     from overwash.bodies.paddle import PaddleMotion
     from overwash.geometry import build_particles
     from overwash.isph.step import ISPHStep
 
     case = build(a.n, a.case)
     p = build_particles(case)
-    step = ISPHStep(case, p, PaddleMotion(case.geometry.paddle))
+    return ISPHStep(case, p, PaddleMotion(case.geometry.paddle)), 0.0, ""
+
+
+def _resumed(run_dir: Path, tmp: Path):
+    from overwash.checkpoint import CheckpointError, list_checkpoints
+    from overwash.simulation import Simulation
+
+    found = list_checkpoints(run_dir)
+    if not found:
+        _bad_input(f"--from-run: no checkpoint in {run_dir}")
+    (tmp / "checkpoints").mkdir()
+    shutil.copy2(found[-1], tmp / "checkpoints" / found[-1].name)
+    try:
+        sim = Simulation.resume(tmp, progress=False)
+    except CheckpointError as exc:
+        _bad_input(f"--from-run: {exc}")
+    return sim.step, sim.t, f", from {found[-1].name} of {run_dir} at t = {sim.t:.4f} s"
+
+
+def _bad_input(message: str):
+    print(message, file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _run(a, step, t, origin):
+    case, p = step.case, step.p
     print(header())
-    print(f"# case {case.name}: dx = {case.resolution.dx} m, N = {p.n} ({p.n_fluid} fluid)")
-    t = 0.0
+    print(f"# case {case.name}: dx = {case.resolution.dx} m, N = {p.n} ({p.n_fluid} fluid)"
+          f"{origin}")
     rows = []
     for k in range(a.warmup + a.steps):
         dt, _ = step.stable_dt()
         t0 = time.perf_counter()
-        s = step.advance(t, dt)
+        s = step.advance(t, dt, dt_ref=dt)
         wall = time.perf_counter() - t0
         t += dt
         if k >= a.warmup:
