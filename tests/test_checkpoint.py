@@ -164,3 +164,21 @@ def test_resume_errors_are_one_line(tmp_path):
     r = _run("resume", str(tmp_path / "broken"))
     assert r.returncode == 2 and "none of the 1 checkpoints can be read" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_bench_step_times_steps_from_a_runs_checkpoint(reference, tmp_path):
+    """bench/step.py --from-run resumes a copy of the newest checkpoint: it times steps from
+    there and leaves the run directory as it was."""
+    before = {p: p.stat().st_mtime_ns for p in reference.rglob("*")}
+    bench = [sys.executable, str(ROOT / "bench" / "step.py")]
+    r = subprocess.run([*bench, "--from-run", str(reference), "--steps", "2", "--warmup", "0"],
+                       capture_output=True, text=True, env=ENV, timeout=120)
+    assert r.returncode == 0, r.stderr
+    newest = list_checkpoints(reference)[-1].name
+    assert f"from {newest} of {reference}" in r.stdout
+    rate = float(r.stdout.strip().splitlines()[-1].split("particle_steps_per_s=")[1])
+    assert rate > 0
+    assert {p: p.stat().st_mtime_ns for p in reference.rglob("*")} == before
+    r = subprocess.run([*bench, "--from-run", str(tmp_path / "none")], capture_output=True,
+                       text=True, env=ENV, timeout=60)
+    assert r.returncode == 2 and "no checkpoint" in r.stderr and "Traceback" not in r.stderr
