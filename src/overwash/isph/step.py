@@ -13,8 +13,8 @@ paper's case at 5 mm, t = 6.3 s), and every pair pass paid for the difference.
 """
 from __future__ import annotations
 
-import time
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,8 +38,6 @@ from .timestep import gravity_wave_limit, stable_dt
 
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
-
-
 SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's accelerations may add
 
 
