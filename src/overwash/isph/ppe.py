@@ -256,13 +256,14 @@ class AssemblyBuffers:
     The matrix that `assemble` returns lives in these arrays: the next assembly with the same
     buffers overwrites it (the solver's hierarchy keeps a copy of its own)."""
 
-    def __init__(self):
+    def __init__(self, headroom: float = 1.2):
         self._arrays = {}
+        self.headroom = headroom
 
     def __call__(self, name, size, dtype):
         a = self._arrays.get(name)
         if a is None or a.dtype != dtype or len(a) < size:
-            a = np.empty(int(1.2 * size) + 16, dtype=dtype)
+            a = np.empty(int(self.headroom * size) + 16, dtype=dtype)
             self._arrays[name] = a
         return a[:size]
 
@@ -270,7 +271,7 @@ class AssemblyBuffers:
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
               dirichlet, buffers=None):
-    new = AssemblyBuffers() if buffers is None else buffers
+    new = AssemblyBuffers(headroom=1.0) if buffers is None else buffers  # a one-off: no growth
     counts = new("counts", n_fluid, np.int64)
     # the split layout of the rows (_fill_rows), for the blocks of the finest smoother
     block_size = sweep_block_size(n_fluid)
