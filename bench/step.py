@@ -36,10 +36,14 @@ def main(argv=None):
     ap.add_argument("--case", type=Path, default=ROOT / "cases" / "wave_T1.5.toml")
     ap.add_argument("--from-run", type=Path, default=None,
                     help="time steps from this run directory's newest checkpoint instead")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a case setting, e.g. solver.neighbour_list_steps=3 "
+                    "(TOML value; repeatable; also applied to a --from-run case)")
     a = ap.parse_args(argv)
+    a.overrides = _overrides(a.set)
     if a.from_run is not None:
         with tempfile.TemporaryDirectory() as tmp:
-            return _run(a, *_resumed(a.from_run, Path(tmp)))
+            return _run(a, *_resumed(a.from_run, Path(tmp), a.overrides))
     return _run(a, *_at_rest(a))
 
 
@@ -48,12 +52,12 @@ def _at_rest(a):
     from overwash.geometry import build_particles
     from overwash.isph.step import ISPHStep
 
-    case = build(a.n, a.case)
+    case = build(a.n, a.case, a.overrides)
     p = build_particles(case)
     return ISPHStep(case, p, PaddleMotion(case.geometry.paddle)), 0.0, ""
 
 
-def _resumed(run_dir: Path, tmp: Path):
+def _resumed(run_dir: Path, tmp: Path, overrides: dict):
     from overwash.checkpoint import CheckpointError, list_checkpoints
     from overwash.simulation import Simulation
 
@@ -66,7 +70,30 @@ def _resumed(run_dir: Path, tmp: Path):
         sim = Simulation.resume(tmp, progress=False)
     except CheckpointError as exc:
         _bad_input(f"--from-run: {exc}")
+    for key, value in overrides.items():
+        *parents, name = key.split(".")
+        node = sim.case
+        for part in parents:
+            node = getattr(node, part, None)
+        if node is None or name not in type(node).model_fields:
+            _bad_input(f"--set {key}: no such case setting")
+        setattr(node, name, value)
     return sim.step, sim.t, f", from {found[-1].name} of {run_dir} at t = {sim.t:.4f} s"
+
+
+def _overrides(items):
+    import tomllib
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key.strip():
+                raise ValueError
+            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except (ValueError, tomllib.TOMLDecodeError):
+            _bad_input(f"--set {item}: expected KEY=VALUE with a TOML value")
+    return out
 
 
 def _bad_input(message: str):
@@ -87,7 +114,7 @@ def _run(a, step, t, origin):
         wall = time.perf_counter() - t0
         t += dt
         if k >= a.warmup:
-            rows.append((wall, s.timings, s.iterations, s.rebuilt, dt))
+            rows.append((wall, s.timings, s.iterations, s.rebuilt, dt, s.list_rebuilt))
     total = np.mean([r[0] for r in rows])
     parts = {}
     for _, tm, *_ in rows:
@@ -97,7 +124,8 @@ def _run(a, step, t, origin):
     solve = parts.get("pressure_solve", 0.0) + parts.get("assemble", 0.0)
     rest = total - neigh - solve
     print(f"steps timed: {len(rows)}, mean dt {np.mean([r[4] for r in rows]):.2e} s, mean PPE "
-          f"iterations {np.mean([r[2] for r in rows]):.1f}, AMG rebuilds {sum(r[3] for r in rows)}")
+          f"iterations {np.mean([r[2] for r in rows]):.1f}, AMG rebuilds {sum(r[3] for r in rows)}, "
+          f"neighbour lists built {sum(r[5] for r in rows)}")
     print(f"time per step: {total:.4f} s")
     print(f"  neighbours      {neigh:.4f} s ({100 * neigh / total:.0f} %)")
     print(f"  pressure solve  {solve:.4f} s ({100 * solve / total:.0f} %)  "

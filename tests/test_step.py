@@ -81,3 +81,71 @@ def test_neighbour_list_holds_every_pair_the_step_needs(tmp_path):
         # not vacuous: the water is moving, and the list is shorter than one skin for all
         assert np.sqrt((p.vel ** 2).sum(axis=1)).max() > 1.0
         assert len(listed) < 0.97 * captured["one_skin"]
+
+
+def test_a_kept_neighbour_list_still_holds_every_pair(tmp_path):
+    """solver.neighbour_list_steps = 4: a list is kept over steps while every particle stays
+    inside its skin (isph/step.py::list_holds). Over 12 steps of the collapsing dam break
+    (speeds 0 to ~4 m/s; dt = max_dt = 1 ms, so that the fastest particle moves 0.07h a step
+    and lists are kept) the list in use must hold every
+    pair closer than 2h at r* and at r^{n+1}, and be kept on some steps and rebuilt on others."""
+    from overwash.kernels import SUPPORT
+
+    case = load_case(ROOT / "cases" / "dam_break.toml",
+                     overrides={"resolution.dx": 0.05, "time.end_time": 1.0,
+                                "time.max_dt": 0.001, "output.snapshots": False,
+                                "solver.neighbour_list_steps": 4})
+    sim = Simulation(case, tmp_path / "k4", progress=False)
+    st, p = sim.step, sim.particles
+    radius = SUPPORT * st.h
+    captured = {}
+    build = st.grid.build
+
+    def spy(pos, *args):
+        nl = build(pos, *args)
+        captured["rows"] = np.repeat(np.arange(len(pos)), np.diff(nl.offsets))
+        captured["cols"] = nl.indices.copy()
+        return nl
+
+    st.grid.build = spy
+    sim.run(end_time=0.2)
+    kept = 0
+    for _ in range(12):
+        dt, _ = st.stable_dt()
+        st.advance(sim.t, dt, dt_ref=dt)
+        sim.t += dt
+        kept += not st.stats.list_rebuilt
+        listed = set(zip(captured["rows"].tolist(), captured["cols"].tolist()))
+        for pos in (st.pos_star, p.pos):
+            d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+            need = np.argwhere(d[: p.n_fluid] < radius - (0.2 * p.dx if pos is p.pos else 0.0))
+            missing = [(i, j) for i, j in need.tolist() if (i, j) not in listed]
+            assert not missing, missing[:5]
+    assert np.sqrt((p.vel ** 2).sum(axis=1)).max() > 1.0
+    assert 3 <= kept <= 10, kept
+
+
+def test_one_step_lists_where_the_cfl_limit_sets_dt(tmp_path):
+    """Where the fastest particle moves cfl * h a step, a list could not serve two steps
+    within the cell size: with neighbour_list_steps = 4 a new list is then built every step,
+    and the run is the same to the bit as with 1."""
+    runs = {}
+    for k in (1, 4):
+        case = load_case(ROOT / "cases" / "dam_break.toml",
+                         overrides={"resolution.dx": 0.05, "time.end_time": 1.0,
+                                    "time.max_dt": 0.05, "output.snapshots": False})
+        sim = Simulation(case, tmp_path / f"k{k}", progress=False)
+        sim.run(end_time=0.15)  # the same start for both: the first steps are not CFL-limited
+        sim.case.solver.neighbour_list_steps = k
+        built, limits = [], []
+        for _ in range(6):
+            dt, limit = sim.step.stable_dt()
+            sim.step.advance(sim.t, dt, dt_ref=dt)
+            sim.t += dt
+            built.append(sim.step.stats.list_rebuilt)
+            limits.append(limit)
+        runs[k] = (sim.particles.pos.copy(), sim.particles.vel.copy(), built, limits)
+    assert all(lim == "cfl" for lim in runs[4][3]), runs[4][3]
+    assert all(runs[4][2])
+    assert runs[1][0].tobytes() == runs[4][0].tobytes()
+    assert runs[1][1].tobytes() == runs[4][1].tobytes()

@@ -253,6 +253,12 @@ class Solver(_Strict):
     amg_rebuild_factor: Real = Field(
         1.5, ge=1.0, description="rebuild the AMG hierarchy once iterations exceed this times the fresh count"
     )
+    neighbour_list_steps: Int = Field(
+        1, ge=1, le=16,
+        description="size each particle's neighbour-list skin for this many steps of its motion and "
+        "keep the list while every particle stays inside its skin (1 = a new list every step; "
+        "docs/performance.md)",
+    )
     free_surface: Literal["divergence", "density"] = Field(
         "divergence", description="free-surface test: div r < threshold (Eq. 38) or kernel density < threshold rho (Eq. 37)"
     )

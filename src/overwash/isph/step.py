@@ -42,18 +42,36 @@ SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's acceleration
 
 
 @njit(parallel=True, cache=True)
-def particle_skin(vel, acc, wall_acc, n_fluid, dt, g, margin, skin):
-    """How far each particle can move within the step: |u| dt + (g + |a|) dt^2 + margin, with
-    a the last step's acceleration (fluid) or the wall's (paddle, plate)."""
+def particle_skin(vel, acc, wall_acc, n_fluid, dt, g, margin, steps, skin):
+    """How far each particle can move within `steps` steps: K |u| dt + c_K (g + |a|) dt^2 +
+    margin, with a the last step's acceleration (fluid) or the wall's (paddle, plate), and
+    c_K = max(1, K^2 / 2) (uniform acceleration over K steps; 1 for a single step)."""
+    c = max(1.0, 0.5 * steps * steps)
     for i in prange(vel.shape[0]):
         if i < n_fluid:
             a = math.sqrt(acc[i, 0] ** 2 + acc[i, 1] ** 2)
         else:
             a = math.sqrt(wall_acc[i, 0] ** 2 + wall_acc[i, 1] ** 2)
         u = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-        s = u * dt + (g + a) * dt * dt + margin
+        s = steps * u * dt + c * (g + a) * dt * dt + margin
         # a non-finite state (which the guards then report) falls back to the one-skin radius
         skin[i] = s if s < 1e300 else 1e300
+
+
+@njit(parallel=True, cache=True)
+def list_holds(pos, pos_built, step_skin, skin_built, reach):
+    """True when a neighbour list built at pos_built with skins skin_built still holds every
+    pair that can come within the support during this step: each particle's displacement since
+    the build plus its motion within the step (step_skin) within its skin and within reach
+    (half the list's common radius beyond the support). A NaN anywhere reads as False."""
+    outside = 0
+    for i in prange(pos.shape[0]):
+        dx = pos[i, 0] - pos_built[i, 0]
+        dy = pos[i, 1] - pos_built[i, 1]
+        need = math.sqrt(dx * dx + dy * dy) + step_skin[i]
+        if not (need <= skin_built[i] and need <= reach):
+            outside += 1
+    return outside == 0
 
 
 @dataclass
@@ -64,6 +82,7 @@ class StepStats:
     residual: float = 0.0
     rebuilt: bool = False
     n_pairs: int = 0
+    list_rebuilt: bool = True
     timings: dict = field(default_factory=dict)
 
 
@@ -115,7 +134,14 @@ class ISPHStep:
         # pressure gradient and the plate's forces it is rounded at 6e-8; at 10^6 particles the
         # float64 cache was 300 of the ~1900 bytes a particle (docs/performance.md)
         self._dwr = np.empty(0, dtype=np.float32)
-        self._skin = np.empty(0)  # per-particle skin of the neighbour list (particle_skin)
+        self._skin = np.empty(0)  # each particle's motion bound within the step (particle_skin)
+        # the neighbour list in use and what it was built from; with neighbour_list_steps > 1 it
+        # is kept over steps, and the build state is checkpointed so that a resumed run
+        # rebuilds the very same list (bit-identical restarts)
+        self._nbrs = None
+        self._nb_pos = np.empty((0, 2))
+        self._nb_skin = np.empty(0)
+        self._nb_radius = 0.0
         self._ppe_buffers = AssemblyBuffers()  # the PPE matrix's arrays, reused every step
         self.stats = StepStats()
         self._paddle_speed_max = _max_paddle_speed(paddle, case.time.end_time)
@@ -262,12 +288,7 @@ class ISPHStep:
         t0 = time.perf_counter()
         speed = np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max(initial=0.0)
         self.u_max = max(speed, self._paddle_speed_max, self._plate_speed())
-        skin = min(MAX_SKIN * h, 2.0 * (self.u_max + abs(self.g[1]) * dt) * dt + 0.05 * h)
-        if len(self._skin) != p.n:
-            self._skin = np.empty(p.n)
-        particle_skin(p.vel, self.acc, p.wall_acc, nf, dt, abs(self.g[1]), SKIN_MARGIN * h,
-                      self._skin)
-        nbrs = self.grid.build(p.pos, SUPPORT * h + skin, SUPPORT * h, self._skin)
+        nbrs, list_rebuilt = self._neighbour_list(dt)
         if len(self._dwr) < nbrs.n_pairs:
             self._dwr = np.empty(int(1.2 * nbrs.n_pairs) + 16, dtype=np.float32)
         dwr = self._dwr  # per-pair dW/dr / r at r*, from surface_pass
@@ -342,5 +363,54 @@ class ISPHStep:
         tm["corrector"] = time.perf_counter() - t4
         tm["total"] = time.perf_counter() - t0
         self.stats = StepStats(dt=dt, iterations=iterations, residual=info.residual,
-                               rebuilt=info.rebuilt, n_pairs=nbrs.n_pairs, timings=tm)
+                               rebuilt=info.rebuilt, n_pairs=nbrs.n_pairs,
+                               list_rebuilt=list_rebuilt, timings=tm)
         return self.stats
+
+    def _neighbour_list(self, dt: float):
+        """The step's neighbour list, and whether it was built now.
+
+        Each particle's skin s_i bounds its motion within the step (particle_skin), and a pair
+        is listed when closer than 2h + s_i + s_j (at most the common radius 2h + skin).
+        With neighbour_list_steps = K > 1 a new list's skins bound the motion over k <= K
+        steps, and the list is kept while every particle's displacement since the build plus
+        its motion within this step stays inside its skin and within half the common skin
+        (list_holds): a pair that comes within 2h in this step was then closer than
+        2h + s_i + s_j at the build. The common skin is at most MAX_SKIN h (the cell size), so
+        a list can serve only about (MAX_SKIN h / 2) / (the fastest particle's step) steps;
+        k is that many, and where the CFL limit sets dt (the fastest particle moves cfl * h a
+        step) it is 1: a new list every step, as with K = 1. Kept pairs beyond the support add
+        exact zeros to every sum, but a list built at another step orders a row's pairs
+        differently, so results differ from K = 1 at round-off level.
+        """
+        p, h, nf = self.p, self.h, self.p.n_fluid
+        g = abs(self.g[1])
+        margin = SKIN_MARGIN * h
+        if len(self._skin) != p.n:
+            self._skin = np.empty(p.n)
+        particle_skin(p.vel, self.acc, p.wall_acc, nf, dt, g, margin, 1, self._skin)
+        if self._nb_radius > 0.0 and len(self._nb_pos) == p.n:
+            if self._nbrs is None:  # resumed from a checkpoint: the run's list, rebuilt
+                self._nbrs = self.grid.build(self._nb_pos, self._nb_radius, SUPPORT * h,
+                                             self._nb_skin)
+            if list_holds(p.pos, self._nb_pos, self._skin, self._nb_skin,
+                          0.5 * (self._nb_radius - SUPPORT * h)):
+                return self._nbrs, False
+        fastest = float(self._skin.max(initial=0.0)) - margin
+        steps = self.case.solver.neighbour_list_steps
+        if steps > 1:
+            served = (0.5 * MAX_SKIN * h - margin) / fastest if fastest > 0.0 else 1.0
+            steps = int(min(steps, served)) if math.isfinite(served) else 1
+        skin = min(MAX_SKIN * h, 2.0 * steps * (self.u_max + g * dt) * dt + 0.05 * h)
+        if steps <= 1:
+            self._nb_radius = 0.0  # this list serves one step
+            self._nbrs = self.grid.build(p.pos, SUPPORT * h + skin, SUPPORT * h, self._skin)
+            return self._nbrs, True
+        if len(self._nb_skin) != p.n:
+            self._nb_skin = np.empty(p.n)
+            self._nb_pos = np.empty((p.n, 2))
+        particle_skin(p.vel, self.acc, p.wall_acc, nf, dt, g, margin, steps, self._nb_skin)
+        self._nb_pos[:] = p.pos
+        self._nb_radius = SUPPORT * h + skin
+        self._nbrs = self.grid.build(self._nb_pos, self._nb_radius, SUPPORT * h, self._nb_skin)
+        return self._nbrs, True
