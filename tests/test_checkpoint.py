@@ -20,12 +20,14 @@ from overwash.checkpoint import list_checkpoints
 from overwash.io.vtk import read_pvd, read_vtu
 
 ROOT = Path(__file__).resolve().parents[1]
-# numba's parallel loops give the same bits only for the same thread count: fix it for all runs
+# one thread for the runs here; test_results_do_not_depend_on_the_thread_count runs with two
 ENV = {**os.environ, "NUMBA_NUM_THREADS": "1"}
 
 
-def _case(tmp_path: Path, end_time: float = 0.6) -> Path:
+def _case(tmp_path: Path, end_time: float = 0.6, list_steps: int = 1) -> Path:
     text = (ROOT / "cases" / "default.toml").read_text()
+    if list_steps != 1:
+        text = text.replace("[time]", f"[solver]\nneighbour_list_steps = {list_steps}\n\n[time]")
     text = text.replace("dx = 0.025", "dx = 0.05").replace("end_time = 4.0", f"end_time = {end_time}")
     text = text.replace("snapshot_interval = 0.1", "snapshot_interval = 0.05\ncheckpoint_interval = 0.1\n"
                         "checkpoints_kept = 2")
@@ -122,6 +124,36 @@ def test_sigkill_then_resume_is_bit_identical(reference, tmp_path):
     assert not stale.exists()
     bad.unlink(missing_ok=True)
     _assert_identical(reference, out)
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores for two Numba threads")
+def test_results_do_not_depend_on_the_thread_count(reference, tmp_path):
+    """Every sum that a parallel loop splits is taken over fixed blocks in a fixed order, so
+    two threads give the bits of one (numba turned a plain array.sum() inside a parallel
+    function into a reduction split by thread; that made the default case differ)."""
+    out = tmp_path / "run"
+    r = subprocess.run(_overwash("run", str(_case(tmp_path)), "--out", str(out), "--no-progress"),
+                       capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "NUMBA_NUM_THREADS": "2"})
+    assert r.returncode == 0, r.stderr
+    _assert_identical(reference, out)
+
+
+def test_resume_with_a_kept_neighbour_list_is_bit_identical(tmp_path):
+    """solver.neighbour_list_steps > 1 keeps a list over steps; the checkpoint holds what the
+    list was built from, so a resumed run uses the very same list (else its rows' pair order,
+    and so the round-off, would differ from the run that never stopped)."""
+    case = _case(tmp_path, list_steps=4)
+    ref = tmp_path / "ref"
+    r = _run("run", str(case), "--out", str(ref), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    with h5py.File(list_checkpoints(ref)[-1]) as f:
+        assert f["step/_nb_pos"].shape[0] == int(f.attrs["n"])  # a kept list was in use
+    out = tmp_path / "run"
+    assert _start_and_kill(case, out, signal.SIGKILL) == -signal.SIGKILL
+    r = _run("resume", str(out), "--no-progress")
+    assert r.returncode == 0, r.stderr
+    _assert_identical(ref, out)
 
 
 def test_sigterm_writes_checkpoint_and_resume_is_bit_identical(reference, tmp_path):

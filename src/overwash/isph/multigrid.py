@@ -176,6 +176,17 @@ def _sum_block(blk, n):
     return blk * size, min(n, (blk + 1) * size)
 
 
+@njit(cache=True)
+def _in_order(part):
+    """The block sums added in block order. Not part.sum(): inside a parallel=True function
+    Numba turns an array's sum into a parallel reduction, split by thread count (that made
+    runs at 1 and 2 threads differ in the last bits)."""
+    s = 0.0
+    for k in range(len(part)):
+        s += part[k]
+    return s
+
+
 @njit(parallel=True, cache=True)
 def _product_after_backward(indptr, s_upper, dcols, vals, b, x, delta, scale, z, w, r):
     """z = scale x and w = scale A x after _backward_split, and returns r . z (CG's next dot,
@@ -195,7 +206,7 @@ def _product_after_backward(indptr, s_upper, dcols, vals, b, x, delta, scale, z,
             w[i] = scale * s
             t += r[i] * z[i]
         part[blk] = t
-    return part.sum()
+    return _in_order(part)
 
 
 @njit(parallel=True, cache=True)
@@ -214,7 +225,7 @@ def _dot(a, b):
         for i in range(lo, hi):
             s += a[i] * b[i]
         part[blk] = s
-    return part.sum()
+    return _in_order(part)
 
 
 @njit(parallel=True, cache=True)
@@ -235,7 +246,7 @@ def _cg_update(x, r, p, q, alpha):
             m = max(m, abs(r[i]))
         part[blk] = s
         big[blk] = m
-    rr = part.sum()
+    rr = _in_order(part)
     # a NaN in r makes |r|^2 NaN, but max() may skip it: report it through the max too
     return rr, (big.max() if rr == rr else rr)
 
@@ -260,7 +271,7 @@ def _cg_directions(p, z, q, w, beta):
             q[i] = w[i] + beta * q[i]
             s += p[i] * q[i]
         part[blk] = s
-    return part.sum()
+    return _in_order(part)
 
 
 @njit(parallel=True, cache=True)
