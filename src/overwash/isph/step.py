@@ -396,9 +396,9 @@ class ISPHStep:
             if list_holds(p.pos, self._nb_pos, self._skin, self._nb_skin,
                           0.5 * (self._nb_radius - SUPPORT * h)):
                 return self._nbrs, False
-        fastest = float(self._skin.max(initial=0.0)) - margin
         steps = self.case.solver.neighbour_list_steps
         if steps > 1:
+            fastest = float(self._skin.max(initial=0.0)) - margin
             served = (0.5 * MAX_SKIN * h - margin) / fastest if fastest > 0.0 else 1.0
             steps = int(min(steps, served)) if math.isfinite(served) else 1
         skin = min(MAX_SKIN * h, 2.0 * steps * (self.u_max + g * dt) * dt + 0.05 * h)
