@@ -13,6 +13,8 @@ instead resumes the newest checkpoint of a run directory (any case; a copy in a 
 directory, so the run itself is not touched) and times the steps from there: e.g. the
 paper's case at 5 mm in its breaking phase (docs/performance.md, "Session 13"). The
 hierarchy rebuilt on resume is the one the run had, so the first steps are not a fresh start.
+--set KEY=VALUE (repeatable) changes a case setting for the benchmark, e.g.
+`--set solver.neighbour_list_steps=4`.
 """
 from __future__ import annotations
 
@@ -52,7 +54,12 @@ def _at_rest(a):
     from overwash.geometry import build_particles
     from overwash.isph.step import ISPHStep
 
-    case = build(a.n, a.case, a.overrides)
+    from overwash.case.loader import CaseError
+
+    try:
+        case = build(a.n, a.case, a.overrides)
+    except CaseError as exc:
+        _bad_input(str(exc))
     p = build_particles(case)
     return ISPHStep(case, p, PaddleMotion(case.geometry.paddle)), 0.0, ""
 
@@ -70,6 +77,8 @@ def _resumed(run_dir: Path, tmp: Path, overrides: dict):
         sim = Simulation.resume(tmp, progress=False)
     except CheckpointError as exc:
         _bad_input(f"--from-run: {exc}")
+    from pydantic import ValidationError
+
     for key, value in overrides.items():
         *parents, name = key.split(".")
         node = sim.case
@@ -77,7 +86,11 @@ def _resumed(run_dir: Path, tmp: Path, overrides: dict):
             node = getattr(node, part, None)
         if node is None or name not in type(node).model_fields:
             _bad_input(f"--set {key}: no such case setting")
-        setattr(node, name, value)
+        try:  # validated as a case file's value would be
+            checked = type(node).model_validate({**node.model_dump(), name: value})
+        except ValidationError as exc:
+            _bad_input(f"--set {key}: {exc.errors()[0]['msg']}")
+        setattr(node, name, getattr(checked, name))
     return sim.step, sim.t, f", from {found[-1].name} of {run_dir} at t = {sim.t:.4f} s"
 
 

@@ -214,3 +214,15 @@ def test_bench_step_times_steps_from_a_runs_checkpoint(reference, tmp_path):
     r = subprocess.run([*bench, "--from-run", str(tmp_path / "none")], capture_output=True,
                        text=True, env=ENV, timeout=60)
     assert r.returncode == 2 and "no checkpoint" in r.stderr and "Traceback" not in r.stderr
+    # --set changes a case value for the benchmark, validated like a case file's
+    r = subprocess.run([*bench, "--from-run", str(reference), "--steps", "2", "--warmup", "0",
+                        "--set", "solver.neighbour_list_steps=4"],
+                       capture_output=True, text=True, env=ENV, timeout=120)
+    assert r.returncode == 0, r.stderr
+    for bad, says in (("solver.neighbour_list_steps=0", "greater than or equal to 1"),
+                      ("solver.no_such_key=1", "no such case setting"),
+                      ("solver.neighbour_list_steps", "expected KEY=VALUE")):
+        r = subprocess.run([*bench, "--from-run", str(reference), "--set", bad],
+                           capture_output=True, text=True, env=ENV, timeout=120)
+        assert r.returncode == 2 and says in r.stderr, (bad, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
