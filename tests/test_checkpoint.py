@@ -126,10 +126,10 @@ def test_sigkill_then_resume_is_bit_identical(reference, tmp_path):
     _assert_identical(reference, out)
 
 
-@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores for two Numba threads")
 def test_results_do_not_depend_on_the_thread_count(reference, tmp_path):
     """Every sum that a parallel loop splits is taken over fixed blocks in a fixed order, so
-    two threads give the bits of one (numba turned a plain array.sum() inside a parallel
+    two threads give the bits of one (Numba accepts more threads than cores, so this runs on
+    any machine) (numba turned a plain array.sum() inside a parallel
     function into a reduction split by thread; that made the default case differ)."""
     out = tmp_path / "run"
     r = subprocess.run(_overwash("run", str(_case(tmp_path)), "--out", str(out), "--no-progress"),

@@ -42,42 +42,54 @@ def test_a_step_cut_short_does_not_kick_the_water(tmp_path):
     assert np.abs(sim2.particles.vel[:nf] - u0).max() > 100.0 * du_short
 
 
+def _spy_on_list_builds(step):
+    """Record the rows and columns of every neighbour list the step builds (and the number of
+    pairs that one skin for all would have listed)."""
+    captured = {}
+    build = step.grid.build
+
+    def spy(pos, *args):
+        nl = build(pos, *args)
+        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+        captured["one_skin"] = int((d < args[0]).sum())  # args[0]: 2h + the common skin
+        captured["rows"] = np.repeat(np.arange(len(pos)), np.diff(nl.offsets))
+        captured["cols"] = nl.indices.copy()
+        return nl
+
+    step.grid.build = spy
+    return captured
+
+
+def _assert_list_holds_every_pair(step, captured):
+    """Brute force: every fluid pair closer than 2h at r* and at r^{n+1} is in the list in use.
+    The shift has moved p.pos after the corrector, at most 0.2 dx (MAX_SHIFT): allowed for."""
+    from overwash.kernels import SUPPORT
+
+    p = step.p
+    listed = set(zip(captured["rows"].tolist(), captured["cols"].tolist()))
+    for pos in (step.pos_star, p.pos):
+        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
+        reach = SUPPORT * step.h - (0.2 * p.dx if pos is p.pos else 0.0)
+        need = np.argwhere(d[: p.n_fluid] < reach)
+        missing = [(i, j) for i, j in need.tolist() if (i, j) not in listed]
+        assert not missing, missing[:5]
+    return listed
+
+
 def test_neighbour_list_holds_every_pair_the_step_needs(tmp_path):
     """Each particle's own skin (isph/step.py::particle_skin) replaces one skin sized by the
     fastest particle. The list built at r^n must still hold every pair closer than 2h at r*
     (the pressure solve) and at r^{n+1} (wall contact, shifting): checked against a
     brute-force search over steps of the collapsing dam break, where speeds range from 0 to
     ~2 m/s."""
-    from overwash.kernels import SUPPORT
-
     sim = _dam_break(tmp_path, "c")
     st, p = sim.step, sim.particles
-    radius = SUPPORT * st.h
-    captured = {}
-    build = st.grid.build
-
-    def spy(pos, *args):
-        nl = build(pos, *args)
-        captured["radius"] = args[0]  # 2h plus the skin of two of the fastest particles
-        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-        captured["one_skin"] = int((d < args[0]).sum())
-        captured["rows"] = np.repeat(np.arange(len(pos)), np.diff(nl.offsets))
-        captured["cols"] = nl.indices.copy()
-        return nl
-
-    st.grid.build = spy
+    captured = _spy_on_list_builds(st)
     for _ in range(5):
         dt, _ = st.stable_dt()
         st.advance(sim.t, dt, dt_ref=dt)
         sim.t += dt
-        listed = set(zip(captured["rows"].tolist(), captured["cols"].tolist()))
-        for pos in (st.pos_star, p.pos):
-            # the shift has moved p.pos after the corrector; at most 0.2 dx (MAX_SHIFT), which
-            # the check allows for
-            d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-            need = np.argwhere(d[: p.n_fluid] < radius - (0.2 * p.dx if pos is p.pos else 0.0))
-            missing = [(i, j) for i, j in need.tolist() if (i, j) not in listed]
-            assert not missing, missing[:5]
+        listed = _assert_list_holds_every_pair(st, captured)
         # not vacuous: the water is moving, and the list is shorter than one skin for all
         assert np.sqrt((p.vel ** 2).sum(axis=1)).max() > 1.0
         assert len(listed) < 0.97 * captured["one_skin"]
@@ -87,27 +99,15 @@ def test_a_kept_neighbour_list_still_holds_every_pair(tmp_path):
     """solver.neighbour_list_steps = 4: a list is kept over steps while every particle stays
     inside its skin (isph/step.py::list_holds). Over 12 steps of the collapsing dam break
     (speeds 0 to ~4 m/s; dt = max_dt = 1 ms, so that the fastest particle moves 0.07h a step
-    and lists are kept) the list in use must hold every
-    pair closer than 2h at r* and at r^{n+1}, and be kept on some steps and rebuilt on others."""
-    from overwash.kernels import SUPPORT
-
+    and lists are kept) the list in use must hold every pair closer than 2h at r* and at
+    r^{n+1}, and be kept on some steps and rebuilt on others."""
     case = load_case(ROOT / "cases" / "dam_break.toml",
                      overrides={"resolution.dx": 0.05, "time.end_time": 1.0,
                                 "time.max_dt": 0.001, "output.snapshots": False,
                                 "solver.neighbour_list_steps": 4})
     sim = Simulation(case, tmp_path / "k4", progress=False)
     st, p = sim.step, sim.particles
-    radius = SUPPORT * st.h
-    captured = {}
-    build = st.grid.build
-
-    def spy(pos, *args):
-        nl = build(pos, *args)
-        captured["rows"] = np.repeat(np.arange(len(pos)), np.diff(nl.offsets))
-        captured["cols"] = nl.indices.copy()
-        return nl
-
-    st.grid.build = spy
+    captured = _spy_on_list_builds(st)
     sim.run(end_time=0.2)
     kept = 0
     for _ in range(12):
@@ -115,12 +115,7 @@ def test_a_kept_neighbour_list_still_holds_every_pair(tmp_path):
         st.advance(sim.t, dt, dt_ref=dt)
         sim.t += dt
         kept += not st.stats.list_rebuilt
-        listed = set(zip(captured["rows"].tolist(), captured["cols"].tolist()))
-        for pos in (st.pos_star, p.pos):
-            d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=-1)
-            need = np.argwhere(d[: p.n_fluid] < radius - (0.2 * p.dx if pos is p.pos else 0.0))
-            missing = [(i, j) for i, j in need.tolist() if (i, j) not in listed]
-            assert not missing, missing[:5]
+        _assert_list_holds_every_pair(st, captured)
     assert np.sqrt((p.vel ** 2).sum(axis=1)).max() > 1.0
     assert 3 <= kept <= 10, kept
 
