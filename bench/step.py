@@ -65,6 +65,7 @@ def _at_rest(a):
 
 
 def _resumed(run_dir: Path, tmp: Path, overrides: dict):
+    from overwash.case.loader import CaseError
     from overwash.checkpoint import CheckpointError, list_checkpoints
     from overwash.simulation import Simulation
 
@@ -74,23 +75,13 @@ def _resumed(run_dir: Path, tmp: Path, overrides: dict):
     (tmp / "checkpoints").mkdir()
     shutil.copy2(found[-1], tmp / "checkpoints" / found[-1].name)
     try:
-        sim = Simulation.resume(tmp, progress=False)
+        # the --set values go in before the run is built: the pressure solver, for one, reads
+        # its settings only then (set on the built run, solver.tolerance did nothing)
+        sim = Simulation.resume(tmp, progress=False, overrides=overrides)
     except CheckpointError as exc:
         _bad_input(f"--from-run: {exc}")
-    from pydantic import ValidationError
-
-    for key, value in overrides.items():
-        *parents, name = key.split(".")
-        node = sim.case
-        for part in parents:
-            node = getattr(node, part, None)
-        if node is None or name not in type(node).model_fields:
-            _bad_input(f"--set {key}: no such case setting")
-        try:  # validated as a case file's value would be
-            checked = type(node).model_validate({**node.model_dump(), name: value})
-        except ValidationError as exc:
-            _bad_input(f"--set {key}: {exc.errors()[0]['msg']}")
-        setattr(node, name, getattr(checked, name))
+    except CaseError as exc:
+        _bad_input(f"--set: {exc}")
     return sim.step, sim.t, f", from {found[-1].name} of {run_dir} at t = {sim.t:.4f} s"
 
 

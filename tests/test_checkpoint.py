@@ -214,13 +214,22 @@ def test_bench_step_times_steps_from_a_runs_checkpoint(reference, tmp_path):
     r = subprocess.run([*bench, "--from-run", str(tmp_path / "none")], capture_output=True,
                        text=True, env=ENV, timeout=60)
     assert r.returncode == 2 and "no checkpoint" in r.stderr and "Traceback" not in r.stderr
-    # --set changes a case value for the benchmark, validated like a case file's
+    # --set changes a case value for the benchmark, validated like a case file's, also one
+    # that the run reads only when it is built (the pressure solver's tolerance)
     r = subprocess.run([*bench, "--from-run", str(reference), "--steps", "2", "--warmup", "0",
                         "--set", "solver.neighbour_list_steps=4"],
                        capture_output=True, text=True, env=ENV, timeout=120)
     assert r.returncode == 0, r.stderr
+
+    def iterations(*extra):
+        r = subprocess.run([*bench, "--from-run", str(reference), "--steps", "3", "--warmup",
+                            "0", *extra], capture_output=True, text=True, env=ENV, timeout=120)
+        assert r.returncode == 0, r.stderr
+        return float(r.stdout.split("mean PPE iterations ")[1].split(",")[0])
+
+    assert iterations("--set", "solver.tolerance=0.1") < iterations()
     for bad, says in (("solver.neighbour_list_steps=0", "greater than or equal to 1"),
-                      ("solver.no_such_key=1", "no such case setting"),
+                      ("solver.no_such_key=1", "solver.no_such_key: unknown key"),
                       ("solver.neighbour_list_steps", "expected KEY=VALUE")):
         r = subprocess.run([*bench, "--from-run", str(reference), "--set", bad],
                            capture_output=True, text=True, env=ENV, timeout=120)

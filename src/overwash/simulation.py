@@ -142,8 +142,12 @@ class Simulation:
 
     @classmethod
     def resume(cls, run_dir: Path | str, end_time: float | None = None,
-               progress: bool = True) -> "Simulation":
-        """Continue a run from its newest valid checkpoint (optionally to a new end time)."""
+               progress: bool = True, overrides: dict | None = None) -> "Simulation":
+        """Continue a run from its newest valid checkpoint (optionally to a new end time).
+        overrides: dotted case settings to change for the continued run, validated as a case
+        file's (CaseError), e.g. {"solver.tolerance": 1e-4} for a benchmark; they are applied
+        before the run is built, so settings read only at set-up take effect too. Settings
+        that change the particle set (resolution, geometry) do not fit the checkpoint."""
         from .case.loader import loads_case
 
         run_dir = Path(run_dir)
@@ -153,8 +157,11 @@ class Simulation:
             # checked before anything in the run directory is touched (case.toml, snapshots)
             raise ckpt.CheckpointError(f"--end-time: {end_time:g} s is before the newest "
                                        f"checkpoint {path.name} (t = {t_ckpt:.6g} s)")
-        case = loads_case(data["attrs"]["case_toml"], base_dir=run_dir,
-                          overrides={"time.end_time": end_time}, source=f"{path}: case")
+        changes = dict(overrides or {})
+        if end_time is not None:
+            changes["time.end_time"] = end_time
+        case = loads_case(data["attrs"]["case_toml"], base_dir=run_dir, overrides=changes,
+                          source=f"{path}: case")
         sim = cls(case, run_dir, progress=progress, _resume=data)
         ckpt.remove_stale_temporaries(run_dir)
         sim._last_checkpoint = (sim.iteration, sim.t, path.name)
