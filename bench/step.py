@@ -51,10 +51,9 @@ def main(argv=None):
 
 def _at_rest(a):
     from overwash.bodies.paddle import PaddleMotion
+    from overwash.case.loader import CaseError
     from overwash.geometry import build_particles
     from overwash.isph.step import ISPHStep
-
-    from overwash.case.loader import CaseError
 
     try:
         case = build(a.n, a.case, a.overrides)

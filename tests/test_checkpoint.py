@@ -128,9 +128,9 @@ def test_sigkill_then_resume_is_bit_identical(reference, tmp_path):
 
 def test_results_do_not_depend_on_the_thread_count(reference, tmp_path):
     """Every sum that a parallel loop splits is taken over fixed blocks in a fixed order, so
-    two threads give the bits of one (Numba accepts more threads than cores, so this runs on
-    any machine) (numba turned a plain array.sum() inside a parallel
-    function into a reduction split by thread; that made the default case differ)."""
+    two threads give the bits of one. (A plain array.sum() inside a parallel function is a
+    reduction split by thread; it made the default case differ. Numba accepts more threads
+    than cores, so this runs on any machine.)"""
     out = tmp_path / "run"
     r = subprocess.run(_overwash("run", str(_case(tmp_path)), "--out", str(out), "--no-progress"),
                        capture_output=True, text=True, timeout=120,
@@ -216,17 +216,13 @@ def test_bench_step_times_steps_from_a_runs_checkpoint(reference, tmp_path):
     assert r.returncode == 2 and "no checkpoint" in r.stderr and "Traceback" not in r.stderr
     # --set changes a case value for the benchmark, validated like a case file's, also one
     # that the run reads only when it is built (the pressure solver's tolerance)
-    r = subprocess.run([*bench, "--from-run", str(reference), "--steps", "2", "--warmup", "0",
-                        "--set", "solver.neighbour_list_steps=4"],
-                       capture_output=True, text=True, env=ENV, timeout=120)
-    assert r.returncode == 0, r.stderr
-
     def iterations(*extra):
         r = subprocess.run([*bench, "--from-run", str(reference), "--steps", "3", "--warmup",
                             "0", *extra], capture_output=True, text=True, env=ENV, timeout=120)
         assert r.returncode == 0, r.stderr
         return float(r.stdout.split("mean PPE iterations ")[1].split(",")[0])
 
+    iterations("--set", "solver.neighbour_list_steps=4")
     assert iterations("--set", "solver.tolerance=0.1") < iterations()
     for bad, says in (("solver.neighbour_list_steps=0", "greater than or equal to 1"),
                       ("solver.no_such_key=1", "solver.no_such_key: unknown key"),
