@@ -282,6 +282,13 @@ class Solver(_Strict):
         description="where the pressure solve sees the particles: 'end' r^n + dt u* (the paper's "
         "Eq. 15) or 'midpoint' r^n + dt/2 u* (kick-drift; experimental, see docs/numerics.md)",
     )
+    well_balanced: Bool = Field(
+        True,
+        description="solve the pressure equation for the departure from the hydrostatic field "
+        "rho0 g (level - y) and apply that field's gradient exactly, so that water at rest is a "
+        "discrete solution (false: solve for p itself, as the paper; unstable at nu = 1e-6 "
+        "above a step of about 0.1 h / sqrt(g H)); see docs/numerics.md",
+    )
     density_relaxation: Real = Field(
         0.02, ge=0, le=1,
         description="weight of the density-invariant PPE source gamma (1 - V sum W) / dt^2 "

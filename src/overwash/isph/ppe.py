@@ -20,6 +20,13 @@ Solvers:
 - "jacobi_cg": CG with a diagonal preconditioner.
 - "jacobi": the paper's point iteration (Eq. 20), warm-started, to the same tolerance.
 All start from the last pressure.
+
+Well-balanced form (solver.well_balanced, default): the unknown is p - p_h with p_h the
+hydrostatic field rho0 g . (r - r_level) (hydrostatic_pressure), the walls' jump then without
+gravity, and the corrector applies p_h's gradient exactly (-g). Water at rest is then a discrete
+solution however the particles are arranged; solving for p itself left the compact Laplacian's
+error on the linear hydrostatic field (first order in the particles' departure from a lattice)
+as a pressure error that grew at nu = 1e-6 (docs/numerics.md, "Well-balanced pressure").
 """
 from __future__ import annotations
 
@@ -77,9 +84,10 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts
 @njit(parallel=True, cache=True)
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
                gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
-               band_width, dirichlet, indptr, cols, dcols, vals, rhs, block_size, low, cross,
-               inv_diag32, anchored):
-    """Rows of the PPE. Each row is stored in the order that the multigrid sweeps read it
+               band_width, dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low,
+               cross, inv_diag32, anchored):
+    """Rows of the PPE for p - hydrostatic (hydrostatic = 0: for p itself); dirichlet holds
+    the surface rows' values of p. Each row is stored in the order that the multigrid sweeps read it
     (multigrid.VCycle.apply_with_product): [diagonal | columns in the row's smoother block
     below i | columns outside the block | columns in the block above i]. low and cross come
     from _row_counts and are turned into the positions where the second and third parts
@@ -92,7 +100,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
             cols[start] = i
             dcols[start] = 0
             vals[start] = 1.0
-            rhs[i] = dirichlet[i]
+            rhs[i] = dirichlet[i] - hydrostatic[i]
             low[i] = end
             cross[i] = end
             inv_diag32[i] = 1.0
@@ -135,10 +143,11 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                         vals[ku] = c
                         ku += 1
                 else:
-                    known -= c * dirichlet[j]  # the surface neighbour's known pressure
+                    known -= c * (dirichlet[j] - hydrostatic[j])  # the surface neighbour's known value
             else:
                 c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
-                # p_i - p_w with p_w mirrored from p_i: only the hydrostatic part remains
+                # p_i - p_w with p_w mirrored from p_i: only the jump across the wall remains,
+                # rho0 (g - a_w) . (r_w - r_i) (g = 0 where the hydrostatic field carries gravity)
                 H = mirrored_wall_pressure(0.0, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
                                            -rx, -ry)
                 known -= c * H
@@ -147,7 +156,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
         if diag <= 0.0:
             # an inner particle without fluid neighbours would give a zero row: pin p = 0
             vals[start] = 1.0
-            rhs[i] = 0.0
+            rhs[i] = -hydrostatic[i]
             for a in range(start + 1, end):
                 vals[a] = 0.0
         else:
@@ -162,7 +171,7 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
                 q = max(0.0, (div_r[i] - band_start) / band_width)
                 w = max(0.5 * (1.0 - math.cos(math.pi * q)), 1e-3)
                 vals[start] = diag / w
-                known += (1.0 / w - 1.0) * diag * dirichlet[i]
+                known += (1.0 / w - 1.0) * diag * (dirichlet[i] - hydrostatic[i])
             rhs[i] = known - div_u[i] / dt
             if div_r[i] > FULL_SUPPORT_DIV_R:
                 # density-invariant part of the source (Asai et al. 2012): pulls the particle
@@ -187,8 +196,13 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
-             surface_pressure=None, band=(0.0, 0.0), buffers=None):
+             surface_pressure=None, band=(0.0, 0.0), buffers=None, hydrostatic=None):
     """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below).
+
+    hydrostatic: a known pressure field p_h (one value per fluid particle) to solve for
+    p - p_h instead of p; the surface values, the pinned rows and the solution's meaning shift
+    by it, and g is then the part of gravity that p_h does not carry (see
+    :func:`hydrostatic_pressure`). Default none: the system for p.
 
     buffers: an AssemblyBuffers to build the matrix in (reused by the time loop); default
     fresh arrays.
@@ -199,7 +213,8 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
     """
     extra = _density_args(n_fluid, kernel_density, div_r, density_relaxation)
     extra = extra + (float(band[0]), float(band[1]) if div_r is not None else 0.0,
-                     np.zeros(n_fluid) if surface_pressure is None else surface_pressure)
+                     np.zeros(n_fluid) if surface_pressure is None else surface_pressure,
+                     np.zeros(n_fluid) if hydrostatic is None else hydrostatic)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                        wall_acc, div_u, dt, *extra, buffers=buffers)
     floating = unanchored_rows(A, A.anchored)
@@ -211,6 +226,26 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                            wall_acc, div_u, dt, *extra, buffers=buffers)
     return A, rhs
+
+
+def hydrostatic_pressure(pos, n_fluid, rho0, g, level, out=None):
+    """p_h = rho0 g . (r - r_level), the hydrostatic field of water at rest with its surface at
+    y = level (rho0 |g| (level - y) for g along -y), at the first n_fluid positions.
+
+    The pressure solve works on p - p_h (well-balanced form, docs/numerics.md): the compact
+    Laplacian of the PPE is not exact for a linear field on particles off a lattice, so solving
+    for p itself turned the hydrostatic field into a particle-scale pressure error that kicked
+    the particles every step; p_h's own gradient, rho0 g, is applied exactly instead.
+    """
+    out = np.empty(n_fluid) if out is None else out
+    _hydrostatic(pos, n_fluid, float(rho0), float(g[0]), float(g[1]), float(level), out)
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _hydrostatic(pos, n_fluid, rho0, gx, gy, level, out):
+    for i in prange(n_fluid):
+        out[i] = rho0 * (gx * pos[i, 0] + gy * (pos[i, 1] - level))
 
 
 def surface_pressure(normal, div_r, n_fluid, rho0, g, dx):
@@ -270,7 +305,7 @@ class AssemblyBuffers:
 
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
-              dirichlet, buffers=None):
+              dirichlet, hydrostatic, buffers=None):
     new = AssemblyBuffers(headroom=1.0) if buffers is None else buffers  # a one-off: no growth
     counts = new("counts", n_fluid, np.int64)
     # the split layout of the rows (_fill_rows), for the blocks of the finest smoother
@@ -299,8 +334,8 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     anchored = new("anchored", n_fluid, np.bool_)
     _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
                kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
-               density_relaxation, band_start, band_width, dirichlet, indptr, cols, dcols, vals,
-               rhs, block_size, low, cross, inv_diag32, anchored)
+               density_relaxation, band_start, band_width, dirichlet, hydrostatic, indptr, cols,
+               dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if small else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False

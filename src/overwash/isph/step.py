@@ -31,7 +31,7 @@ from ..neighbours import CellGrid
 from ..particles import PADDLE, PLATE, Particles
 from .corrector import correct, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
-from .ppe import AssemblyBuffers, PressureSolver, assemble, surface_pressure
+from .ppe import AssemblyBuffers, PressureSolver, assemble, hydrostatic_pressure, surface_pressure
 from .predictor import effective_viscosity, predict
 from .shifting import SHIFTING_LAWS, max_stable_diffusivity, shift
 from .timestep import gravity_wave_limit, stable_dt
@@ -105,6 +105,11 @@ class ISPHStep:
                                                   case.resolution.dx)
         self._interface_factor = interface_factor(self.h, case.resolution.dx, self.kernel_id)
         self.g = np.array([0.0, -case.fluid.gravity])
+        # well-balanced form: the PPE solves for p - p_h, p_h = rho0 g . (r - r_level)
+        self.well_balanced = case.solver.well_balanced
+        self.hydrostatic_level = still_level(case)
+        self._hydrostatic = np.zeros(particles.n_fluid)
+        self._departure = np.zeros(particles.n)  # p - p_h on fluid particles, the PPE's unknown
         self.nu = case.fluid.viscosity
         self.paddle = paddle
         self.paddle_idx = np.nonzero(particles.kind == PADDLE)[0]
@@ -254,7 +259,7 @@ class ISPHStep:
                 self._update_added_mass(A, nbrs)
                 self._plate_B_norm_ref[:] = norms
                 self._plate_steps = 0
-        p.pressure[: p.n_fluid] = pres
+        p.pressure[: p.n_fluid] = pres + self._hydrostatic  # the forces need p itself
         Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
         qd_old = pl.qd.copy()
         pl.advance(Q, self._qdd_guess, dt)
@@ -322,29 +327,45 @@ class ISPHStep:
         # gamma (1 - V sum W) / (dt dt_ref) it is the same on a normal step and bounded on a
         # short one (tests/test_step.py).
         relaxation = s.density_relaxation * (dt / max(dt, dt_ref) if dt_ref else 1.0)
+        # the PPE's unknown: p - p_h (well-balanced) or p; g_ppe is the gravity that the
+        # walls' mirrored jump still carries (none where p_h carries it)
+        if self.well_balanced:
+            hydrostatic_pressure(self.pos_star, nf, rho0, self.g, self.hydrostatic_level,
+                                 out=self._hydrostatic)
+            g_ppe = np.zeros(2)
+        else:
+            self._hydrostatic[:] = 0.0
+            g_ppe = self.g
+        hyd = self._hydrostatic
         A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
-                        self.g, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
+                        g_ppe, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
                         relaxation,
                         surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
                         if s.surface_pressure == "offset" else None,
                         band=(s.free_surface_threshold, s.free_surface_band)
                         if s.free_surface == "divergence" else (0.0, 0.0),
-                        buffers=self._ppe_buffers)
+                        buffers=self._ppe_buffers, hydrostatic=hyd if self.well_balanced else None)
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
-        x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf])
+        x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf] - hyd)
         pres, info = self.solver.solve(A, b, x0)
         iterations = info.iterations
         if self.plate is not None:
             pres, extra = self._plate_solve(A, b, pres, dt, nbrs, dwr)
             iterations += extra
-        p.pressure[:nf] = pres
+        p.pressure[:nf] = pres + hyd
+        self._departure[:nf] = pres
         tm["pressure_solve"] = time.perf_counter() - t3
 
         t4 = time.perf_counter()
-        pressure_acceleration(self.pos_star, p.pressure, nf, nbrs.offsets, nbrs.indices, dwr, h, kid,
-                              mass, self.rho_star, rho0, self.g[0], self.g[1], p.wall_acc,
-                              self.gradient_form, self.correction, self.acc)
+        # -(1/rho*) grad of the PPE's unknown, walls mirrored with the same jump as in the PPE;
+        # p_h's gradient rho0 g is applied exactly: its share of the acceleration is -g
+        pressure_acceleration(self.pos_star, self._departure if self.well_balanced else p.pressure,
+                              nf, nbrs.offsets, nbrs.indices, dwr, h, kid, mass, self.rho_star,
+                              rho0, g_ppe[0], g_ppe[1], p.wall_acc, self.gradient_form,
+                              self.correction, self.acc)
+        if self.well_balanced:
+            self.acc -= self.g
         correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
         wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx)
