@@ -350,7 +350,8 @@ def test_coincident_particles_do_not_leave_unfilled_matrix_entries():
     rhs = np.empty(n)
     ppe._fill_rows(pos, n, nb.offsets, nb.indices, dwr, surface, np.full(n, 1000.0), 1000.0, 10.0,
                    h, 0, 0.0, -9.81, np.zeros((n, 2)), np.zeros(n), 1e-3, np.ones(n), np.zeros(n),
-                   0.0, 0.0, 0.0, np.zeros(n), indptr, cols, dcols, vals, rhs, block, low, cross,
+                   0.0, 0.0, 0.0, np.zeros(n), np.zeros(n), indptr, cols, dcols, vals, rhs, block,
+                   low, cross,
                    np.full(n, np.nan, np.float32), np.zeros(n, np.bool_))
     assert np.all(cols >= 0) and np.all(np.isfinite(vals))
     # the offsets the fine sweeps read are the columns, and reach bounds them

@@ -18,31 +18,37 @@ def test_still_water_coarse(tmp_path):
     assert r["max_speed_over_sqrt_gd"] < 0.01
 
 
-def _at_rest_speed(tmp_path, name, **time):
+def _at_rest(tmp_path, name, solver=None, **time):
     import numpy as np
 
     from overwash.case import load_case
     from overwash.simulation import Simulation
 
     ov = {"resolution.dx": 0.04, "time.end_time": 5.0, "fluid.viscosity": 1e-6,
-          "output.snapshots": False}
+          "output.snapshots": False, "output.gauges": [0.2, 1.0, 1.8]}
     ov.update({f"time.{k}": v for k, v in time.items()})
+    ov.update({f"solver.{k}": v for k, v in (solver or {}).items()})
     case = load_case(Path(__file__).resolve().parents[1] / "cases" / "still_water.toml",
                      overrides=ov)
     sim = Simulation(case, tmp_path / name, progress=False)
     sim.run()
     nf = sim.particles.n_fluid
     log = (tmp_path / name / "run.log").read_text()
-    return float(np.hypot(*sim.particles.vel[:nf].T).max()) / np.sqrt(9.81 * 1.0), log
+    _, eta, _, _ = sim.probes.as_arrays()
+    level = np.nanmean(eta, axis=1)
+    return (float(np.hypot(*sim.particles.vel[:nf].T).max()) / np.sqrt(9.81 * 1.0),
+            float(np.abs(level - level[0]).max()), log)
 
 
-def test_low_viscosity_water_needs_the_long_wave_step_limit(tmp_path):
-    # nu = 1e-6, dx = 0.04 m, 1 m deep, 5 s. At dt = 4 ms (0.26 h / sqrt(g H)) the water does
-    # not stay at rest (0.53 m/s on 2026-12-15) and the run warns at its start; with
-    # gravity_wave_number = 0.1 (dt = 1.5 ms) it stays at rest (dt = 1 ms gave 0.0014 m/s)
-    fast, log_fast = _at_rest_speed(tmp_path, "fast", max_dt=4e-3)
-    assert "gravity_wave_number" in log_fast and "WARNING" in log_fast
-    assert fast > 0.02
-    safe, log_safe = _at_rest_speed(tmp_path, "safe", max_dt=4e-3, gravity_wave_number=0.1)
-    assert "WARNING" not in log_safe and "gravity_wave" in log_safe
-    assert safe < 0.002
+def test_real_water_at_rest_at_a_long_step(tmp_path):
+    # nu = 1e-6, dx = 0.04 m, 1 m deep, 5 s at dt = 4 ms (0.26 h / sqrt(g H)), twice the default
+    # cap. Well-balanced (the default) the water stays at rest and at its level; solving for p
+    # itself, the compact Laplacian's error on the hydrostatic field grows into a flow of
+    # 0.1-0.6 m/s (docs/numerics.md, "Well-balanced pressure"), and the run warns at its start.
+    speed, level, log = _at_rest(tmp_path, "balanced", max_dt=4e-3)
+    assert "WARNING" not in log
+    assert speed < 0.002  # of sqrt(g d); the validation asks for 0.01
+    assert level < 0.25 * 0.04
+    speed_p, _, log_p = _at_rest(tmp_path, "for_p", solver={"well_balanced": False}, max_dt=4e-3)
+    assert "well_balanced" in log_p and "WARNING" in log_p
+    assert speed_p > 0.02

@@ -119,8 +119,10 @@ def save(sim, reason: str = "interval") -> Path:
                 g.attrs.update(scalars)
             _write_group(f.create_group("solver"), sim.step.solver.checkpoint_state())
             t, eta, pr, px = sim.probes.as_arrays()
+            its, res = sim.probes.solve_arrays()
             _write_group(f.create_group("probes"), {"time": t, "eta": eta, "pressure": pr,
-                                                    "paddle_x": px})
+                                                    "paddle_x": px, "ppe_iterations": its,
+                                                    "ppe_residual": res})
             _write_group(f.create_group("sim"), sim.state_arrays())
             f.attrs.update(sim.state_scalars())
             f.attrs["complete"] = 1  # last: a file without it was not finished
@@ -194,6 +196,10 @@ def restore(sim, data: dict) -> None:
     sim.probes.eta = list(np.asarray(pr["eta"]))
     sim.probes.pressure = list(np.asarray(pr["pressure"]))
     sim.probes.paddle_x = [float(x) for x in pr["paddle_x"]]
+    # checkpoints written before the solve was recorded: -1 iterations, NaN residual
+    n = len(sim.probes.time)
+    sim.probes.ppe_iterations = [int(x) for x in pr.get("ppe_iterations", np.full(n, -1))]
+    sim.probes.ppe_residual = [float(x) for x in pr.get("ppe_residual", np.full(n, np.nan))]
     sim.restore_state(a, data["sim"])
 
 

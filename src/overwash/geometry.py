@@ -87,8 +87,12 @@ def paddle_points(case: Case, layers: int) -> np.ndarray:
     pd = case.geometry.paddle
     dx = case.resolution.dx
     ny = max(1, int(round((pd.top - pd.bottom) / dx)))
-    ys = pd.bottom + (np.arange(ny) + 0.5) * (pd.top - pd.bottom) / ny
-    cols = [np.column_stack([np.full(ny, pd.x - (k + 0.5) * dx), ys]) for k in range(layers)]
+    # rows from the lower end itself up: the lowest row on the floor line, half a spacing above
+    # the floor's top row, so that no water particle fits between the paddle and the floor
+    # (with the lowest row at bottom + dx/2 the gap was a spacing, a 0.5 dx channel for a
+    # particle kept 0.5 dx from both, with nothing behind the paddle)
+    ys = pd.bottom + np.arange(ny + 1) * (pd.top - pd.bottom) / ny
+    cols = [np.column_stack([np.full(len(ys), pd.x - (k + 0.5) * dx), ys]) for k in range(layers)]
     return np.concatenate(cols)
 
 

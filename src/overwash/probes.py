@@ -91,9 +91,15 @@ class Probes:
         self.eta: list[np.ndarray] = []
         self.pressure: list[np.ndarray] = []
         self.paddle_x: list[float] = []
+        # the pressure solve of the step that ended at each sample: iterations and the
+        # relative residual |b - A p| / |b| it stopped at
+        self.ppe_iterations: list[int] = []
+        self.ppe_residual: list[float] = []
 
-    def sample(self, t: float, particles, paddle_x: float = np.nan, active=None) -> None:
-        """Record every gauge and probe; `active` (fluid mask) leaves out removed particles."""
+    def sample(self, t: float, particles, paddle_x: float = np.nan, active=None,
+               solve: tuple[int, float] = (0, 0.0)) -> None:
+        """Record every gauge and probe; `active` (fluid mask) leaves out removed particles;
+        `solve`: (iterations, relative residual) of the last pressure solve."""
         c = self.case
         nf = particles.n_fluid
         pos = particles.pos[:nf]
@@ -109,17 +115,25 @@ class Probes:
         self.eta.append(eta)
         self.pressure.append(pr)
         self.paddle_x.append(paddle_x)
+        self.ppe_iterations.append(int(solve[0]))
+        self.ppe_residual.append(float(solve[1]))
 
     def truncate(self, t_max: float) -> None:
         """Drop records after t_max (used on resume)."""
         keep = sum(1 for t in self.time if t <= t_max + 1e-12)
-        for lst in (self.time, self.eta, self.pressure, self.paddle_x):
+        for lst in (self.time, self.eta, self.pressure, self.paddle_x, self.ppe_iterations,
+                    self.ppe_residual):
             del lst[keep:]
 
     def as_arrays(self):
         nt = len(self.time)
         return (np.asarray(self.time), np.asarray(self.eta).reshape(nt, len(self.gauges)),
                 np.asarray(self.pressure).reshape(nt, len(self.points)), np.asarray(self.paddle_x))
+
+    def solve_arrays(self):
+        """The pressure solve's iterations and residual at each sample time."""
+        return (np.asarray(self.ppe_iterations, dtype=np.int64),
+                np.asarray(self.ppe_residual, dtype=np.float64))
 
 
 def free_surface_profile(particles, xs: np.ndarray, case, still_level: float) -> np.ndarray:

@@ -124,10 +124,12 @@ class Simulation:
             self._warn_low_viscosity_step()
 
     def _warn_low_viscosity_step(self):
-        """Say at the start, rather than let a user find out, when a low-viscosity run's step may
-        exceed the long-wave limit at which water at rest was found unstable (timestep.py)."""
+        """Say at the start, rather than let a user find out, when a low-viscosity run without
+        the well-balanced pressure solve may exceed the step at which water at rest was found
+        unstable that way (timestep.py)."""
         c, t = self.case, self.case.time
-        if c.fluid.viscosity >= LOW_VISCOSITY or t.gravity_wave_number is not None:
+        if (c.solver.well_balanced or c.fluid.viscosity >= LOW_VISCOSITY
+                or t.gravity_wave_number is not None):
             return
         H = self.step.water_height
         unstable = gravity_wave_limit(c.h, c.fluid.gravity, H, UNSTABLE_GRAVITY_WAVE_NUMBER)
@@ -136,8 +138,8 @@ class Simulation:
         if cap > unstable:
             log.warning("fluid.viscosity = %g with a time step of up to %.3g s: water at rest "
                         "at this viscosity was unstable above %.3g s (%g h / sqrt(g H), H = "
-                        "%.3g m); set time.gravity_wave_number = %g (or time.max_dt = %.3g); "
-                        "docs/numerics.md", c.fluid.viscosity, cap, unstable,
+                        "%.3g m); set solver.well_balanced = true, or time.gravity_wave_number = "
+                        "%g (or time.max_dt = %.3g); docs/numerics.md", c.fluid.viscosity, cap, unstable,
                         UNSTABLE_GRAVITY_WAVE_NUMBER, H, SAFE_GRAVITY_WAVE_NUMBER, safe)
 
     @classmethod
@@ -247,7 +249,9 @@ class Simulation:
 
     def sample_probes(self):
         active = ~self.guards.removed if self.guards.n_removed else None
-        self.probes.sample(self.t, self.particles, self.paddle_x(self.t), active=active)
+        st = self.step.stats
+        self.probes.sample(self.t, self.particles, self.paddle_x(self.t), active=active,
+                           solve=(st.iterations, st.residual))
         if self.plate_log is not None:
             self.plate_log.sample(self.t, self.particles)
 
@@ -268,17 +272,22 @@ class Simulation:
 
     def write_timeseries(self):
         t, eta, pr, px = self.probes.as_arrays()
+        its, res = self.probes.solve_arrays()
         c = self.case
         if self.plate_log is not None:
             self.plate_log.write(self.run_dir / "plate.nc", self.run_dir / "plate.csv")
         write_timeseries(
             self.run_dir / "timeseries.nc", self.run_dir / "timeseries.csv", t,
-            {"eta": (eta, "gauge"), "pressure": (pr, "probe"), "paddle_x": px},
+            {"eta": (eta, "gauge"), "pressure": (pr, "probe"), "paddle_x": px,
+             "ppe_iterations": its, "ppe_residual": res},
             station_coords={"gauge_x": (("gauge",), np.asarray(c.output.gauges, float)),
                             "probe_x": (("probe",), self.probes.points[:, 0]),
                             "probe_y": (("probe",), self.probes.points[:, 1])},
             attrs={"eta": {"units": "m", "long_name": "free-surface elevation above still water"},
                    "pressure": {"units": "Pa"}, "paddle_x": {"units": "m"},
+                   "ppe_iterations": {"long_name": "pressure-solve iterations of the last step"},
+                   "ppe_residual": {"long_name": "relative residual |b - A p| / |b| of the last "
+                                                 "step's pressure solve"},
                    "case": c.name, "overwash_version": __version__, "dx": c.resolution.dx,
                    "still_water_level": self.still_level})
 

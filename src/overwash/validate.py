@@ -82,36 +82,55 @@ def case_path(name: str) -> Path:
 
 
 # -- still water ----------------------------------------------------------------------------
-def still_water(dx: float, end_time: float, out: Path, progress: bool = False) -> dict:
-    """Run the still-water tank and measure hydrostatics at its end (the probes' mean over the
-    last 0.5 s: pressure noise is high-frequency)."""
+STILL_GAUGES = [0.2, 0.6, 1.0, 1.4, 1.8]  # x of the level gauges in the 2 m tank [m]
+
+
+def still_water(dx: float, end_time: float, out: Path, progress: bool = False,
+                viscosity: float | None = None, sample_interval: float = 0.5) -> dict:
+    """Run the still-water tank and measure: the largest fluid speed at every sample_interval,
+    the mean level of five gauges against its start over the whole run, hydrostatics at the
+    end (the probes' mean over the last 0.5 s: pressure noise is high-frequency), particles
+    lost. viscosity: fluid.viscosity for the run (default: the case's)."""
     from .case import load_case
     from .simulation import Simulation
 
-    case = load_case(case_path("still_water"),
-                     overrides={"resolution.dx": dx, "time.end_time": end_time})
+    ov = {"resolution.dx": dx, "time.end_time": end_time, "output.gauges": STILL_GAUGES}
+    if viscosity is not None:
+        ov["fluid.viscosity"] = viscosity
+    case = load_case(case_path("still_water"), overrides=ov)
     sim = Simulation(case, out, progress=progress)
     n0 = sim.particles.n_fluid
-    sim.run()
     p = sim.particles
     nf = p.n_fluid
+    speeds = []
+    k = 1
+    while sim.t < end_time - 1e-9:
+        sim.run(end_time=min(k * sample_interval, end_time))
+        speeds.append(float(np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max()))
+        k += 1
     rho, g = case.fluid.density, case.fluid.gravity
     d = sim.still_level
-    t, _, pr, _ = sim.probes.as_arrays()
+    t, eta, pr, _ = sim.probes.as_arrays()
     last = t >= t[-1] - 0.5
     probes = sim.probes.points
     p_mean = np.nanmean(pr[last], axis=0)
     p_theory = rho * g * (d - probes[:, 1])
     bottom = int(np.argmin(probes[:, 1]))
     slope, _ = np.polyfit(probes[:, 1], p_mean, 1)
-    speed = float(np.sqrt((p.vel[:nf] ** 2).sum(axis=1)).max())
-    return dict(dx=dx, end_time=sim.t, n_fluid=nf, lost=int(n0 - inside_tank(p, 2.0)),
+    level = np.nanmean(eta, axis=1)
+    speed = max(speeds)
+    return dict(dx=dx, end_time=sim.t, n_fluid=nf, viscosity=case.fluid.viscosity,
+                lost=int(n0 - inside_tank(p, 2.0)),
                 bottom_pressure=float(p_mean[bottom]), bottom_theory=float(p_theory[bottom]),
                 bottom_rel_error=float(p_mean[bottom] / p_theory[bottom] - 1),
                 profile_slope=float(-slope), rho_g=rho * g,
                 profile_slope_rel_error=float(-slope / (rho * g) - 1),
                 profile_max_rel_error=float(np.max(np.abs(p_mean / p_theory - 1))),
-                max_speed=speed, max_speed_over_sqrt_gd=speed / math.sqrt(g * d))
+                max_speed=speed, max_speed_over_sqrt_gd=speed / math.sqrt(g * d),
+                speed_samples=speeds, sample_interval=sample_interval,
+                level_max_change=float(np.nanmax(np.abs(level - level[0]))),
+                level_max_change_over_dx=float(np.nanmax(np.abs(level - level[0])) / dx),
+                gauge_max_change=float(np.nanmax(np.abs(eta - eta[0]))))
 
 
 def still_water_checks(r: dict, s: Settings) -> list[Check]:

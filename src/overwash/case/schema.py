@@ -61,9 +61,9 @@ def _check_finite(points: list[Point]) -> None:
 class Fluid(_Strict):
     density: Real = Field(1000.0, gt=0, description="rest density rho [kg/m^3]")
     viscosity: Real = Field(
-        1.0e-3,
+        1.0e-6,
         ge=0,
-        description="kinematic viscosity nu [m^2/s]; the paper's 1e-3, real water 1e-6",
+        description="kinematic viscosity nu [m^2/s]; real water 1e-6 (the paper used 1e-3)",
     )
     gravity: Real = Field(9.81, ge=0, description="gravitational acceleration g [m/s^2], acting in -y")
 
@@ -286,8 +286,8 @@ class Solver(_Strict):
         True,
         description="solve the pressure equation for the departure from the hydrostatic field "
         "rho0 g (level - y) and apply that field's gradient exactly, so that water at rest is a "
-        "discrete solution (false: solve for p itself, as the paper; unstable at nu = 1e-6 "
-        "above a step of about 0.1 h / sqrt(g H)); see docs/numerics.md",
+        "discrete solution on any particle arrangement; false solves for p itself, as the paper "
+        "(docs/numerics.md, 'Well-balanced pressure')",
     )
     density_relaxation: Real = Field(
         0.02, ge=0, le=1,

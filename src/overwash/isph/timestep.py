@@ -21,8 +21,9 @@ def stable_dt(h: float, u_max: float, nu_max: float, g: float, cfl: float, visco
     return limits[name], name
 
 
-# Water at rest with nu = 1e-6 was not at rest above dt = 0.13 h / sqrt(g H) and quiet at 0.065;
-# nu = 1e-3 damps it (docs/numerics.md, "Time step and viscosity")
+# Without the well-balanced pressure solve (solver.well_balanced = false), water at rest with
+# nu = 1e-6 was not at rest above dt = 0.13 h / sqrt(g H) and quiet at 0.065; nu = 1e-3 damps
+# it (docs/numerics.md, "Well-balanced pressure"). The well-balanced solve needs no such limit.
 UNSTABLE_GRAVITY_WAVE_NUMBER = 0.13
 SAFE_GRAVITY_WAVE_NUMBER = 0.1
 LOW_VISCOSITY = 1e-4  # below this the limit matters
