@@ -85,18 +85,12 @@ def _resumed(run_dir: Path, tmp: Path, overrides: dict):
 
 
 def _overrides(items):
-    import tomllib
+    from overwash.case.loader import CaseError, parse_overrides
 
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        try:
-            if not sep or not key.strip():
-                raise ValueError
-            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
-        except (ValueError, tomllib.TOMLDecodeError):
-            _bad_input(f"--set {item}: expected KEY=VALUE with a TOML value")
-    return out
+    try:
+        return parse_overrides(items)
+    except CaseError as exc:
+        _bad_input(str(exc))
 
 
 def _bad_input(message: str):

@@ -21,10 +21,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(dx: float, end_time: float, out: Path, progress: bool = False,
-        viscosity: float | None = None) -> dict:
+        viscosity: float | None = None, overrides: dict | None = None) -> dict:
     from overwash.validate import still_water
 
-    return still_water(dx, end_time, out, progress=progress, viscosity=viscosity)
+    return still_water(dx, end_time, out, progress=progress, viscosity=viscosity,
+                       overrides=overrides)
 
 
 def main(argv=None):
@@ -35,9 +36,18 @@ def main(argv=None):
     ap.add_argument("--end-time", type=float, default=5.0)
     ap.add_argument("--viscosity", type=float, default=None,
                     help="fluid.viscosity [m^2/s] (default: the case's, real water)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="another case setting, e.g. solver.well_balanced=false (repeatable)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "validation" / "still_water")
     a = ap.parse_args(argv)
-    r = run(a.dx, a.end_time, a.out, viscosity=a.viscosity)
+    from overwash.case.loader import CaseError, parse_overrides
+
+    try:
+        overrides = parse_overrides(a.set)
+        r = run(a.dx, a.end_time, a.out, viscosity=a.viscosity, overrides=overrides)
+    except CaseError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     checks = [
         ("bottom pressure / (rho g d) - 1", r["bottom_rel_error"], 0.01),
         ("profile slope / (rho g) - 1", r["profile_slope_rel_error"], 0.015),

@@ -15,7 +15,8 @@ for the case's fluid (the transfer function of Eq. 5 with the laminar viscous de
 case's nu between paddle and gauges); the line before gives the same against the inviscid
 transfer function.
 
-    python validation/waves.py --dx 0.01              # the full check
+    python validation/waves.py --dx 0.01              # the full check (the paper's nu = 1e-3)
+    python validation/waves.py --dx 0.01 --viscosity 1e-6 --cases wave_T1.5_small wave_T1.2_small
     overwash validate --quick                         # a coarse smoke version (CI)
 """
 from __future__ import annotations
@@ -37,10 +38,10 @@ __all__ = ["BEACH_TOE", "DEPTH", "GAUGES", "CASES", "snapshot_at", "window", "si
            "analyse", "figure", "main"]
 
 
-def simulate(name, spec, dx, out, max_dt, max_end_periods=None):
+def simulate(name, spec, dx, out, max_dt, max_end_periods=None, viscosity=None):
     """Run one case into out/name (overwash.validate.simulate_wave, on cases/<name>.toml)."""
     return simulate_wave(name, dx, out, max_dt=max_dt, max_end_periods=max_end_periods,
-                         case_file=ROOT / "cases" / f"{name}.toml")
+                         case_file=ROOT / "cases" / f"{name}.toml", viscosity=viscosity)
 
 
 def analyse(name, spec, run_dir: Path, transient):
@@ -83,6 +84,9 @@ def main(argv=None):
     ap.add_argument("--cases", nargs="*", default=list(CASES))
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "validation")
     ap.add_argument("--max-dt", type=float, default=5e-3)
+    ap.add_argument("--viscosity", type=float, default=None,
+                    help="fluid.viscosity [m^2/s] for the runs (default: the cases' 1e-3, the "
+                         "paper's; 1e-6 is real water)")
     ap.add_argument("--transient-periods", type=float, default=1.5)
     ap.add_argument("--figures", type=Path, default=None, help="also copy figures here")
     ap.add_argument("--analyse-only", action="store_true",
@@ -99,7 +103,7 @@ def main(argv=None):
         spec = CASES[name]
         run = {}
         if not a.analyse_only:
-            run = simulate(name, spec, a.dx, a.out, a.max_dt, a.max_end_periods)
+            run = simulate(name, spec, a.dx, a.out, a.max_dt, a.max_end_periods, a.viscosity)
         res, snap, case = analyse(name, spec, a.out / name, a.transient_periods)
         res.update(run)
         T = spec["period"]

@@ -137,3 +137,17 @@ def kernel_values(r: np.ndarray, h: float, kernel: str = "sinc5") -> np.ndarray:
     """Vectorised W for analysis and tests (not for hot loops)."""
     kid = KERNEL_IDS[kernel]
     return np.array([kernel_w(float(x), h, kid) for x in np.ravel(r)]).reshape(np.shape(r))
+
+
+def lattice_kernel_sum(h: float, dx: float, kernel_id: int) -> float:
+    """V sum_j W(r_ij) over a square lattice of spacing dx (the particle itself included):
+    what the kernel density of a particle with a full support is at the start of a run
+    (0.99993 for sinc5 at h = 1.2 dx, not 1: the sum is a quadrature of the kernel's integral)."""
+    n = int(math.ceil(SUPPORT * h / dx)) + 1
+    total = 0.0
+    for i in range(-n, n + 1):
+        for j in range(-n, n + 1):
+            r2 = (i * dx) ** 2 + (j * dx) ** 2
+            if r2 < (SUPPORT * h) ** 2:
+                total += kernel_w_dwr(r2, h, kernel_id)[0]
+    return total * dx * dx

@@ -86,17 +86,20 @@ STILL_GAUGES = [0.2, 0.6, 1.0, 1.4, 1.8]  # x of the level gauges in the 2 m tan
 
 
 def still_water(dx: float, end_time: float, out: Path, progress: bool = False,
-                viscosity: float | None = None, sample_interval: float = 0.5) -> dict:
+                viscosity: float | None = None, sample_interval: float = 0.5,
+                overrides: dict | None = None) -> dict:
     """Run the still-water tank and measure: the largest fluid speed at every sample_interval,
     the mean level of five gauges against its start over the whole run, hydrostatics at the
     end (the probes' mean over the last 0.5 s: pressure noise is high-frequency), particles
-    lost. viscosity: fluid.viscosity for the run (default: the case's)."""
+    lost. viscosity: fluid.viscosity for the run (default: the case's); overrides: more case
+    settings (dotted keys)."""
     from .case import load_case
     from .simulation import Simulation
 
     ov = {"resolution.dx": dx, "time.end_time": end_time, "output.gauges": STILL_GAUGES}
     if viscosity is not None:
         ov["fluid.viscosity"] = viscosity
+    ov.update(overrides or {})
     case = load_case(case_path("still_water"), overrides=ov)
     sim = Simulation(case, out, progress=progress)
     n0 = sim.particles.n_fluid
@@ -255,16 +258,19 @@ def wave_end_time(period: float, max_end_periods: float | None = None) -> float:
 
 
 def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
-                  max_end_periods: float | None = None, case_file: Path | None = None) -> dict:
-    """Run one wave case into out/name; snapshots every T/2 (so t = 3.5 T is one of them)."""
+                  max_end_periods: float | None = None, case_file: Path | None = None,
+                  viscosity: float | None = None) -> dict:
+    """Run one wave case into out/name; snapshots every T/2 (so t = 3.5 T is one of them).
+    viscosity: fluid.viscosity for the run (default: the case's, the paper's 1e-3)."""
     from .case import load_case
     from .simulation import Simulation
 
     T = WAVE_CASES[name]["period"]
-    case = load_case(case_file or case_path(name),
-                     overrides={"resolution.dx": dx, "time.end_time": wave_end_time(T, max_end_periods),
-                                "time.max_dt": max_dt, "output.gauges": GAUGES,
-                                "output.snapshot_interval": T / 2})
+    ov = {"resolution.dx": dx, "time.end_time": wave_end_time(T, max_end_periods),
+          "time.max_dt": max_dt, "output.gauges": GAUGES, "output.snapshot_interval": T / 2}
+    if viscosity is not None:
+        ov["fluid.viscosity"] = viscosity
+    case = load_case(case_file or case_path(name), overrides=ov)
     sim = Simulation(case, out / name, progress=False)
     wall0 = time.perf_counter()
     summary = sim.run()

@@ -48,6 +48,21 @@ def _set_dotted(data: dict, dotted: str, value: Any) -> None:
     d[keys[-1]] = value
 
 
+def parse_overrides(items) -> dict[str, Any]:
+    """KEY=VALUE strings (a dotted case key, a TOML value) as a dict for loads_case's
+    overrides, e.g. ["solver.well_balanced=false"]; CaseError names the bad item."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep or not key.strip():
+                raise ValueError
+            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except (ValueError, tomllib.TOMLDecodeError):
+            raise CaseError(f"--set {item}: expected KEY=VALUE with a TOML value") from None
+    return out
+
+
 def loads_case(text: str, base_dir: Path | None = None, overrides: dict[str, Any] | None = None,
                source: str = "<string>") -> Case:
     try:

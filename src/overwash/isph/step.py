@@ -26,7 +26,7 @@ from ..bodies.plate_coupling import (generalised, interface_factor, plate_pair_f
                                      rhs_sensitivity)
 from ..geometry import still_level
 from ..case.schema import Case
-from ..kernels import KERNEL_IDS, SUPPORT
+from ..kernels import KERNEL_IDS, SUPPORT, lattice_kernel_sum
 from ..neighbours import CellGrid
 from ..particles import PADDLE, PLATE, Particles
 from .corrector import correct, pressure_acceleration, wall_contact
@@ -132,6 +132,11 @@ class ISPHStep:
         self.shift_dvel = np.zeros((nf, 2))
         self.correction = np.zeros((n, 4))
         self.kernel_density = np.ones(n)
+        # the density-invariant source relaxes the kernel density towards the lattice's own
+        # sum, not 1: towards 1 it drove a uniform expansion of every lattice (a source
+        # gamma (1 - 0.99993) / dt^2 that grows as dt shrinks; tests/test_paddle.py)
+        self.lattice_density = lattice_kernel_sum(self.h, case.resolution.dx, self.kernel_id)
+        self._relative_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
         self.u_max = 0.0
@@ -327,6 +332,7 @@ class ISPHStep:
         # gamma (1 - V sum W) / (dt dt_ref) it is the same on a normal step and bounded on a
         # short one (tests/test_step.py).
         relaxation = s.density_relaxation * (dt / max(dt, dt_ref) if dt_ref else 1.0)
+        np.divide(self.kernel_density, self.lattice_density, out=self._relative_density)
         # the PPE's unknown: p - p_h (well-balanced) or p; g_ppe is the gravity that the
         # walls' mirrored jump still carries (none where p_h carries it)
         if self.well_balanced:
@@ -338,7 +344,7 @@ class ISPHStep:
             g_ppe = self.g
         hyd = self._hydrostatic
         A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
-                        g_ppe, p.wall_acc, self.div_u, dt, self.kernel_density, p.div_r,
+                        g_ppe, p.wall_acc, self.div_u, dt, self._relative_density, p.div_r,
                         relaxation,
                         surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
                         if s.surface_pressure == "offset" else None,
