@@ -173,3 +173,24 @@ fixed_dt = 1e-3
     # the column moves with the piston
     u = p.vel[:nf, 0][inner]
     np.testing.assert_allclose(u, paddle.velocity(t), rtol=0.05)
+
+
+def test_no_channel_between_paddle_and_floor():
+    # wall_contact keeps water 0.5 dx from any boundary particle; the gap between the paddle's
+    # lowest row and the floor's top row must be narrower than two such distances, or a
+    # particle fits through under the paddle (three did in the 5 mm plate run)
+    from overwash.case import load_case
+    from overwash.geometry import build_particles
+    from overwash.particles import PADDLE, WALL
+
+    case = load_case(Path(__file__).resolve().parents[1] / "cases" / "wave_T1.5.toml",
+                     overrides={"resolution.dx": 0.02})
+    p = build_particles(case)
+    dx = case.resolution.dx
+    paddle = p.pos[p.kind == PADDLE]
+    wall = p.pos[p.kind == WALL]
+    under = wall[(wall[:, 0] >= paddle[:, 0].min() - 1e-9) & (wall[:, 0] <= paddle[:, 0].max() + 1e-9)
+                 & (wall[:, 1] < case.geometry.paddle.bottom)]
+    gap = paddle[:, 1].min() - under[:, 1].max()
+    assert paddle[:, 1].min() == pytest.approx(case.geometry.paddle.bottom)
+    assert 0.0 < gap < 1.0 * dx  # two contact distances
