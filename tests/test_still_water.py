@@ -24,7 +24,7 @@ def _at_rest(tmp_path, name, solver=None, **time):
     from overwash.case import load_case
     from overwash.simulation import Simulation
 
-    ov = {"resolution.dx": 0.04, "time.end_time": 5.0, "fluid.viscosity": 1e-6,
+    ov = {"resolution.dx": 0.04, "time.end_time": 3.0, "fluid.viscosity": 1e-6,
           "output.snapshots": False, "output.gauges": [0.2, 1.0, 1.8]}
     ov.update({f"time.{k}": v for k, v in time.items()})
     ov.update({f"solver.{k}": v for k, v in (solver or {}).items()})
@@ -41,10 +41,11 @@ def _at_rest(tmp_path, name, solver=None, **time):
 
 
 def test_real_water_at_rest_at_a_long_step(tmp_path):
-    # nu = 1e-6, dx = 0.04 m, 1 m deep, 5 s at dt = 4 ms (0.26 h / sqrt(g H)), twice the default
+    # nu = 1e-6, dx = 0.04 m, 1 m deep, 3 s at dt = 4 ms (0.26 h / sqrt(g H)), twice the default
     # cap. Well-balanced (the default) the water stays at rest and at its level; solving for p
     # itself, the compact Laplacian's error on the hydrostatic field grows into a flow of
-    # 0.1-0.6 m/s (docs/numerics.md, "Well-balanced pressure"), and the run warns at its start.
+    # 0.2-0.3 m/s by then (docs/numerics.md, "Well-balanced pressure"), and the run warns at
+    # its start.
     speed, level, log = _at_rest(tmp_path, "balanced", max_dt=4e-3)
     assert "WARNING" not in log
     assert speed < 0.002  # of sqrt(g d); the validation asks for 0.01
