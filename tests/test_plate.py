@@ -13,8 +13,7 @@ from overwash.guards import RunStopped
 from overwash.simulation import Simulation
 
 RHO, G = 1000.0, 9.81
-# the paper's fluid (nu = 1e-3): with nu = 1e-6 this 0.3 m deep tank at the default dt cap of
-# 2 ms is past the low-viscosity time-step limit (docs/numerics.md, "Time step and viscosity")
+# the paper's fluid (nu = 1e-3), as in its plate cases
 TANK = """
 name = "plate_tank"
 [fluid]

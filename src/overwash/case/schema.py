@@ -228,8 +228,8 @@ class Time(_Strict):
     gravity_wave_number: Real | None = Field(
         None, gt=0, le=1.0,
         description="long-wave limit dt <= c * h / sqrt(g H), H the water's initial height; off "
-        "by default. Water at rest with nu = 1e-6 was not at rest above c ~ 0.13 (0.1 is safe; "
-        "nu = 1e-3 damps it): docs/numerics.md, 'Time step and viscosity'")
+        "by default. Needed only with solver.well_balanced = false at low viscosity (0.1 is "
+        "safe there): docs/numerics.md, 'Well-balanced pressure'")
     fixed_dt: Real | None = Field(None, gt=0, description="use this fixed step instead (the paper used 1e-5 s)")
     min_dt: Real | None = Field(
         1.0e-7, gt=0,
