@@ -38,10 +38,11 @@ __all__ = ["BEACH_TOE", "DEPTH", "GAUGES", "CASES", "snapshot_at", "window", "si
            "analyse", "figure", "main"]
 
 
-def simulate(name, spec, dx, out, max_dt, max_end_periods=None, viscosity=None):
+def simulate(name, spec, dx, out, max_dt, max_end_periods=None, viscosity=None, overrides=None):
     """Run one case into out/name (overwash.validate.simulate_wave, on cases/<name>.toml)."""
     return simulate_wave(name, dx, out, max_dt=max_dt, max_end_periods=max_end_periods,
-                         case_file=ROOT / "cases" / f"{name}.toml", viscosity=viscosity)
+                         case_file=ROOT / "cases" / f"{name}.toml", viscosity=viscosity,
+                         overrides=overrides)
 
 
 def analyse(name, spec, run_dir: Path, transient):
@@ -87,6 +88,9 @@ def main(argv=None):
     ap.add_argument("--viscosity", type=float, default=None,
                     help="fluid.viscosity [m^2/s] for the runs (default: the cases' 1e-3, the "
                          "paper's; 1e-6 is real water)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="another case setting for the runs, e.g. solver.shifting=false "
+                         "(repeatable)")
     ap.add_argument("--transient-periods", type=float, default=1.5)
     ap.add_argument("--figures", type=Path, default=None, help="also copy figures here")
     ap.add_argument("--analyse-only", action="store_true",
@@ -95,7 +99,14 @@ def main(argv=None):
                     help="stop each run after this many periods (>= 3.5; default: until a "
                          "beach reflection could reach the gauges)")
     a = ap.parse_args(argv)
+    from overwash.case.loader import CaseError, parse_overrides
     from overwash.theory import NoSteadyWave, stream_function_wavelength
+
+    try:
+        overrides = parse_overrides(a.set)
+    except CaseError as exc:
+        print(exc, file=sys.stderr)
+        return 2
 
     a.out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -103,7 +114,12 @@ def main(argv=None):
         spec = CASES[name]
         run = {}
         if not a.analyse_only:
-            run = simulate(name, spec, a.dx, a.out, a.max_dt, a.max_end_periods, a.viscosity)
+            try:
+                run = simulate(name, spec, a.dx, a.out, a.max_dt, a.max_end_periods,
+                               a.viscosity, overrides)
+            except CaseError as exc:
+                print(exc, file=sys.stderr)
+                return 2
         res, snap, case = analyse(name, spec, a.out / name, a.transient_periods)
         res.update(run)
         T = spec["period"]

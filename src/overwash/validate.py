@@ -259,9 +259,10 @@ def wave_end_time(period: float, max_end_periods: float | None = None) -> float:
 
 def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
                   max_end_periods: float | None = None, case_file: Path | None = None,
-                  viscosity: float | None = None) -> dict:
+                  viscosity: float | None = None, overrides: dict | None = None) -> dict:
     """Run one wave case into out/name; snapshots every T/2 (so t = 3.5 T is one of them).
-    viscosity: fluid.viscosity for the run (default: the case's, the paper's 1e-3)."""
+    viscosity: fluid.viscosity for the run (default: the case's, the paper's 1e-3);
+    overrides: further case settings, dotted key -> value."""
     from .case import load_case
     from .simulation import Simulation
 
@@ -270,6 +271,7 @@ def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
           "time.max_dt": max_dt, "output.gauges": GAUGES, "output.snapshot_interval": T / 2}
     if viscosity is not None:
         ov["fluid.viscosity"] = viscosity
+    ov.update(overrides or {})
     case = load_case(case_file or case_path(name), overrides=ov)
     sim = Simulation(case, out / name, progress=False)
     wall0 = time.perf_counter()
