@@ -172,6 +172,39 @@ def _inside_plate(case: Case, pts: np.ndarray) -> np.ndarray:
             & (np.abs(pts[:, 1] - cy) < 0.5 * pl.thickness + tol))
 
 
+def wall_surface(points: np.ndarray, case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """For each fixed-wall particle: the outward normal of the wall surface nearest to it (unit,
+    towards the water) and its depth behind that surface, from the case's polylines.
+
+    wall_contact uses them to keep water on the water's side of the surface itself: the wall
+    particles share the water's lattice, and a particle can pass between lattice sites while
+    staying 0.7 dx from every one of them, so a rule on distances to wall particles alone let
+    run-up water creep through a sloping beach's layers (seen at nu = 1e-6: fluid particles
+    inside the beach, falling through its hollow interior out of the domain).
+    """
+    n = len(points)
+    depth = np.full(n, np.inf)
+    normal = np.zeros((n, 2))
+    for wall in case.geometry.wall:
+        poly = np.asarray(wall.polyline, dtype=float)
+        fluid_left = 1.0 if wall.solid_side == "right" else -1.0
+        for a, b in zip(poly[:-1], poly[1:]):
+            ab = b - a
+            L = math.hypot(*ab)
+            t = np.clip((points - a) @ ab / (L * L), 0.0, 1.0)
+            closest = a + t[:, None] * ab
+            off = closest - points
+            d = np.linalg.norm(off, axis=1)
+            seg_normal = fluid_left * np.array([-ab[1], ab[0]]) / L
+            on_line = d < 1e-9 * case.resolution.dx
+            nrm = np.where(on_line[:, None], seg_normal,
+                           off / np.where(on_line, 1.0, d)[:, None])
+            closer = d < depth - 1e-12
+            depth = np.where(closer, d, depth)
+            normal = np.where(closer[:, None], nrm, normal)
+    return normal, depth
+
+
 def build_particles(case: Case) -> Particles:
     dx = case.resolution.dx
     rho0 = case.fluid.density
@@ -192,5 +225,11 @@ def build_particles(case: Case) -> Particles:
                            np.full(len(paddle), PADDLE), np.full(len(plate), PLATE)]).astype(np.int8)
     pressure = np.zeros(len(pos))
     pressure[: len(fluid)] = rho0 * g * np.maximum(level - fluid[:, 1], 0.0)
+    wall_normal = np.zeros((len(pos), 2))
+    wall_depth = np.full(len(pos), -1.0)  # < 0: no fixed surface (fluid, paddle, plate)
+    if len(wall):
+        sl = slice(len(fluid), len(fluid) + len(wall))
+        wall_normal[sl], wall_depth[sl] = wall_surface(wall, case)
     return Particles(pos=np.ascontiguousarray(pos), vel=np.zeros_like(pos), pressure=pressure,
-                     kind=kind, n_fluid=len(fluid), dx=dx, rho0=rho0)
+                     kind=kind, n_fluid=len(fluid), dx=dx, rho0=rho0, wall_normal=wall_normal,
+                     wall_depth=wall_depth)

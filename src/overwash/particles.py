@@ -30,6 +30,11 @@ class Particles:
     surface: np.ndarray = field(default=None)  # (N,) int8, 1 on free-surface fluid particles
     div_r: np.ndarray = field(default=None)  # (N,) divergence of position
     wall_acc: np.ndarray = field(default=None)  # (N, 2) boundary acceleration (paddle)
+    # fixed walls' surface, from the case geometry (static: rebuilt, not checkpointed): the
+    # outward unit normal of the nearest wall surface and the depth behind it; depth < 0 on
+    # particles without one (fluid, paddle, plate)
+    wall_normal: np.ndarray = field(default=None)  # (N, 2)
+    wall_depth: np.ndarray = field(default=None)  # (N,) [m]
 
     def __post_init__(self):
         n = len(self.kind)
@@ -39,6 +44,10 @@ class Particles:
             self.div_r = np.full(n, 2.0)
         if self.wall_acc is None:
             self.wall_acc = np.zeros((n, 2))
+        if self.wall_normal is None:
+            self.wall_normal = np.zeros((n, 2))
+        if self.wall_depth is None:
+            self.wall_depth = np.full(n, -1.0)
 
     @property
     def n(self) -> int:

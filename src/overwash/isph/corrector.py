@@ -65,13 +65,17 @@ def correct(pos, vel, vel_star, acc, n_fluid, dt):
 
 
 @njit(parallel=True, cache=True)
-def wall_contact(pos, vel, n_fluid, offsets, indices, dx):
+def wall_contact(pos, vel, n_fluid, offsets, indices, dx, wall_normal, wall_depth):
     """Keep water out of walls: a safety net under the Neumann wall condition.
 
     The mirrored wall pressure imposes dp/dn but exerts no repulsion of its own, so a fast
     down-rush can carry a particle into a wall. A particle closer than 0.75 dx to a boundary
     particle loses the part of its velocity (relative to that boundary particle) that points
-    into it, and is put back to 0.5 dx if it came closer than that.
+    into it, and is put back to 0.5 dx if it came closer than that. Where that boundary
+    particle belongs to a fixed wall (wall_depth >= 0), the particle is also kept on the
+    water's side of the wall surface itself: behind it, it is put back onto it and loses its
+    velocity into the wall (distances to wall particles alone let water pass between the
+    lattice sites of a sloping beach).
     """
     for i in prange(n_fluid):
         best = 0.75 * dx
@@ -97,3 +101,16 @@ def wall_contact(pos, vel, n_fluid, offsets, indices, dx):
         if best < 0.5 * dx:
             pos[i, 0] = pos[jb, 0] + 0.5 * dx * nx
             pos[i, 1] = pos[jb, 1] + 0.5 * dx * ny
+        if wall_depth[jb] < 0.0:
+            continue
+        sx = wall_normal[jb, 0]
+        sy = wall_normal[jb, 1]
+        # signed distance from the wall surface, > 0 on the water's side
+        s = (pos[i, 0] - pos[jb, 0]) * sx + (pos[i, 1] - pos[jb, 1]) * sy - wall_depth[jb]
+        if s < 0.0:
+            pos[i, 0] -= s * sx
+            pos[i, 1] -= s * sy
+            vn = (vel[i, 0] - vel[jb, 0]) * sx + (vel[i, 1] - vel[jb, 1]) * sy
+            if vn < 0.0:
+                vel[i, 0] -= vn * sx
+                vel[i, 1] -= vn * sy

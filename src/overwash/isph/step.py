@@ -374,7 +374,8 @@ class ISPHStep:
             self.acc -= self.g
         correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
-        wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx)
+        wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
+                     p.wall_depth)
         if s.shifting:
             shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
                   SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
