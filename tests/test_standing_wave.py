@@ -23,9 +23,8 @@ def test_standing_wave_frequency_and_viscous_decay(tmp_path):
     r = standing_wave(0.02, 0.02, 3.0, 1e-3, tmp_path / "run")
     assert r["lost"] == 0
     assert abs(r["omega_rel_error"]) < 0.015, r
-    # dx = 0.02 m resolves the 1.9 cm boundary layer by one particle, so the decay falls short
-    # of the laminar theory: 0.38 of it with the midpoint pressure solve (0.57 with the paper's
-    # end-of-step solve, whose numerical damping of pi omega dt / 2 per period made up part of
-    # the difference; docs/numerics.md, "Time integration"). An undamped or doubly damped
-    # scheme still fails this
-    assert 0.3 < r["decay_rate"] / r["decay_rate_theory"] < 1.5, r
+    # dx = 0.02 m resolves the 1.9 cm boundary layer by one particle: the measured decay is
+    # -43 % off the laminar theory there (-12 % at 0.01 m, +7 % at 0.005 m), part of it the
+    # end-of-step solve's own damping (0.38 x theory with the midpoint solve; docs/numerics.md,
+    # "Time integration"); an undamped or doubly damped scheme still fails this
+    assert 0.4 < r["decay_rate"] / r["decay_rate_theory"] < 1.5, r

@@ -278,11 +278,11 @@ class Solver(_Strict):
         "or 'corrected' (difference form with kernel-gradient correction)",
     )
     pressure_position: Literal["end", "midpoint"] = Field(
-        "midpoint",
-        description="where the pressure solve sees the particles: 'midpoint' r^n + dt/2 u*, which "
-        "with the trapezoidal position update (Eq. 23) propagates a gravity wave without "
-        "numerical damping, or 'end' r^n + dt u* (the paper's Eq. 15), which damps it by about "
-        "pi omega dt / 2 per period (docs/numerics.md, 'Time integration')",
+        "end",
+        description="where the pressure solve sees the particles: 'end' r^n + dt u* (the paper's "
+        "Eq. 15), which damps a gravity wave by about pi omega dt / 2 per period, or 'midpoint' "
+        "r^n + dt/2 u*, which does not, but lets short free-surface waves grow (still water at "
+        "dx = 0.01 m left rest within 20 s): docs/numerics.md, 'Time integration'",
     )
     well_balanced: Bool = Field(
         True,
