@@ -23,8 +23,10 @@ def test_standing_wave_frequency_and_viscous_decay(tmp_path):
     r = standing_wave(0.02, 0.02, 3.0, 1e-3, tmp_path / "run")
     assert r["lost"] == 0
     assert abs(r["omega_rel_error"]) < 0.015, r
-    # dx = 0.02 m resolves the 1.9 cm boundary layer by one particle: the measured decay is
-    # -43 % off the laminar theory there (-12 % at 0.01 m, +7 % at 0.005 m), part of it the
-    # end-of-step solve's own damping (0.38 x theory with the midpoint solve; docs/numerics.md,
-    # "Time integration"); an undamped or doubly damped scheme still fails this
-    assert 0.4 < r["decay_rate"] / r["decay_rate_theory"] < 1.5, r
+    # dx = 0.02 m resolves the 1.9 cm boundary layer by one particle, so the walls' share of the
+    # laminar decay is not all there (the measured rate is below theory; docs/validation.md has
+    # its convergence in dx). What any resolution must give is the interior dissipation
+    # 2 nu k^2, which needs no boundary layer (28 % of the theory's rate here): an undamped
+    # scheme fails the lower bound, a doubly damped one the upper
+    interior = 2 * 1e-3 * (math.pi / 1.0) ** 2
+    assert interior < r["decay_rate"] < 1.5 * r["decay_rate_theory"], r

@@ -8,49 +8,58 @@ from numba import njit, prange
 from .pairs import mirrored_wall_pressure, pressure_difference_pair, pressure_gradient_pair
 
 
-@njit(parallel=True, cache=True)
-def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h, kernel_id, mass,
-                          rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
-    """-(1/rho) grad p at r*, walls showing their mirrored pressure.
+@njit(cache=True)
+def pressure_acceleration_at(i, pos_star, pressure, n_fluid, offsets, indices, dwr, mass,
+                             rho_star, rho0, gx, gy, wall_acc, gradient_form, correction):
+    """-(1/rho) grad p at fluid particle i (r*), walls showing their mirrored pressure.
 
     gradient_form 0: Eq. 24, symmetric; 1: difference form sum V (p_j - p_i) grad W / rho;
     2: the difference form with the kernel-gradient correction (exact for linear p, also at
     the free surface, where the truncated support otherwise underestimates grad p).
+    Only fluid entries of `pressure` are read: a wall's pressure is mirrored from p_i.
     """
+    ax = 0.0
+    ay = 0.0
+    p_i = pressure[i]
+    for k in range(offsets[i], offsets[i + 1]):
+        j = indices[k]
+        if j == i:
+            continue
+        rx = pos_star[i, 0] - pos_star[j, 0]
+        ry = pos_star[i, 1] - pos_star[j, 1]
+        dw = dwr[k]
+        if dw == 0.0:
+            continue
+        if j < n_fluid:
+            p_j = pressure[j]
+            rho_j = rho_star[j]
+        else:
+            p_j = mirrored_wall_pressure(p_i, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
+                                         -rx, -ry)
+            rho_j = rho0
+        if gradient_form == 0:
+            fx, fy = pressure_gradient_pair(mass, p_i, p_j, rho_star[i], rho_j, dw * rx, dw * ry)
+        else:
+            fx, fy = pressure_difference_pair(mass / rho0, p_i, p_j, rho_star[i],
+                                              dw * rx, dw * ry)
+        ax -= fx
+        ay -= fy
+    if gradient_form == 2:
+        cx = correction[i, 0] * ax + correction[i, 2] * ay
+        cy = correction[i, 1] * ax + correction[i, 3] * ay
+        ax = cx
+        ay = cy
+    return ax, ay
+
+
+@njit(parallel=True, cache=True)
+def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h, kernel_id, mass,
+                          rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
+    """-(1/rho) grad p at r* on every fluid particle (pressure_acceleration_at)."""
     for i in prange(n_fluid):
-        ax = 0.0
-        ay = 0.0
-        p_i = pressure[i]
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            if j == i:
-                continue
-            rx = pos_star[i, 0] - pos_star[j, 0]
-            ry = pos_star[i, 1] - pos_star[j, 1]
-            dw = dwr[k]
-            if dw == 0.0:
-                continue
-            if j < n_fluid:
-                p_j = pressure[j]
-                rho_j = rho_star[j]
-            else:
-                p_j = mirrored_wall_pressure(p_i, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
-                                             -rx, -ry)
-                rho_j = rho0
-            if gradient_form == 0:
-                fx, fy = pressure_gradient_pair(mass, p_i, p_j, rho_star[i], rho_j, dw * rx, dw * ry)
-            else:
-                fx, fy = pressure_difference_pair(mass / rho0, p_i, p_j, rho_star[i],
-                                                  dw * rx, dw * ry)
-            ax -= fx
-            ay -= fy
-        if gradient_form == 2:
-            cx = correction[i, 0] * ax + correction[i, 2] * ay
-            cy = correction[i, 1] * ax + correction[i, 3] * ay
-            ax = cx
-            ay = cy
-        acc[i, 0] = ax
-        acc[i, 1] = ay
+        acc[i, 0], acc[i, 1] = pressure_acceleration_at(
+            i, pos_star, pressure, n_fluid, offsets, indices, dwr, mass, rho_star, rho0, gx, gy,
+            wall_acc, gradient_form, correction)
 
 
 @njit(parallel=True, cache=True)

@@ -2,7 +2,8 @@
 
     neighbours(r^n, with a skin) -> effective viscosity (Eq. 39) -> predictor (Eqs. 14-16)
     -> boundaries to t^{n+theta} -> div u*, rho*, free surface at r* (Eqs. 17, 38)
-    -> PPE assemble + solve (Eqs. 19-21) -> corrector (Eqs. 22-24) -> shifting (optional)
+    -> PPE assemble + solve (Eqs. 19-21) -> surface projection passes -> corrector (Eqs. 22-24)
+    -> shifting (optional)
 
 One neighbour list serves the whole step: pairs that come within 2h at r* or r^{n+1} must all be
 in it. Each particle gets a skin that bounds its own displacement over the step (particle_skin),
@@ -34,6 +35,7 @@ from .free_surface import DENSITY, DIVERGENCE, surface_pass
 from .ppe import AssemblyBuffers, PressureSolver, assemble, hydrostatic_pressure, surface_pressure
 from .predictor import effective_viscosity, predict
 from .shifting import SHIFTING_LAWS, max_stable_diffusivity, shift
+from .surface_projection import SurfaceProjection
 from .timestep import gravity_wave_limit, stable_dt
 
 MAX_SKIN = 0.5  # in units of h
@@ -139,6 +141,7 @@ class ISPHStep:
         self._relative_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
+        self.surface_projection = SurfaceProjection(s.surface_projection_passes)
         self.u_max = 0.0
         # float32: the PPE coefficients it feeds are stored in float32 anyway, and in the
         # pressure gradient and the plate's forces it is rounded at 6e-8; at 10^6 particles the
@@ -372,6 +375,9 @@ class ISPHStep:
                               self.correction, self.acc)
         if self.well_balanced:
             self.acc -= self.g
+        self.surface_projection.apply(A, self.pos_star, self.vel_star, self.acc, p.wall_acc,
+                                      self.g, dt, p.surface, nf, nbrs, dwr, vol, mass,
+                                      self.rho_star, rho0, self.gradient_form, self.correction)
         correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
         wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,

@@ -1,0 +1,144 @@
+"""Surface projection passes: the divergence that the pressure solve leaves next to the free
+surface, removed within the step instead of one step late.
+
+The projection solves L p = (rho / dt) D u* with the compact Laplacian L (Eq. 19), but corrects
+the velocity with the kernel-corrected gradient G, and D G is not L. In the rows next to the
+free surface, where the supports are cut by the surface, the difference is largest: the
+correction of the restoring pressure of a wave leaves a divergence D u^{n+1} there, which the
+next step's solve removes. A share of the restoring pressure thus acts one step late, which
+shifts the time at which the solve sees the particles earlier, by about a quarter of a step for
+waves of 6 dx: with the midpoint solve (theta = 1/2, neutral for a linear oscillator) short
+surface waves then grew in still water (docs/numerics.md, "Time integration").
+
+Each pass takes that divergence d = D u^{n+1} on the band of fluid rows within `rings` kernel
+supports of a surface particle, solves A_bb delta = -d / dt on the band alone (delta = 0 on the
+surface rows and beyond the band; A_bb is the band's block of the step's PPE matrix, factorised
+once per step) and applies u^{n+1} -= dt G delta / rho: a defect correction of the projection
+towards D G p = D u* / dt, with the band's L as the approximate inverse. The band is a few rows
+under the surface, so a pass costs a small fraction of the step. The passes change velocities
+only: the recorded pressure is the PPE's.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse.linalg as spla
+from numba import njit, prange
+
+from .corrector import pressure_acceleration_at
+from .pairs import divergence_pair
+
+OUTSIDE = -1
+
+
+@njit(parallel=True, cache=True)
+def _mark_ring(frontier, level, ring, n_fluid, offsets, indices, dwr):
+    """Give the fluid neighbours (within the support) of the frontier rows, not yet marked,
+    the level `ring`. Several threads may mark one particle: they all write the same value."""
+    for f in prange(len(frontier)):
+        i = frontier[f]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j < n_fluid and dwr[k] != 0.0 and level[j] == OUTSIDE:
+                level[j] = ring
+
+
+def band_levels(surface, n_fluid, offsets, indices, dwr, rings, level):
+    """level: 0 on surface rows, r = 1 .. rings + 1 on rows r supports from the nearest one
+    (the band is 1 .. rings; rings + 1 is where the band's pressure still reaches the
+    gradient), OUTSIDE elsewhere."""
+    level[:] = OUTSIDE
+    frontier = np.nonzero(surface[:n_fluid] == 1)[0]
+    level[frontier] = 0
+    for r in range(1, rings + 2):
+        if len(frontier) == 0:
+            break
+        _mark_ring(frontier, level, r, n_fluid, offsets, indices, dwr)
+        frontier = np.nonzero(level == r)[0]
+    return level
+
+
+@njit(parallel=True, cache=True)
+def _band_divergence(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets,
+                     indices, dwr, vol, out):
+    """D u^{n+1} at r* on the band rows, u^{n+1} = u* + dt acc (fluid) and the walls' velocity
+    at the end of the step, v* - dt (g - a_w) (the predictor shows them v* to the solve)."""
+    for b in prange(len(rows)):
+        i = rows[b]
+        uix = vel_star[i, 0] + dt * acc[i, 0]
+        uiy = vel_star[i, 1] + dt * acc[i, 1]
+        d = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            dw = dwr[k]
+            if j == i or dw == 0.0:
+                continue
+            if j < n_fluid:
+                ujx = vel_star[j, 0] + dt * acc[j, 0]
+                ujy = vel_star[j, 1] + dt * acc[j, 1]
+            else:
+                ujx = vel_star[j, 0] - dt * (gx - wall_acc[j, 0])
+                ujy = vel_star[j, 1] - dt * (gy - wall_acc[j, 1])
+            rx = pos_star[i, 0] - pos_star[j, 0]
+            ry = pos_star[i, 1] - pos_star[j, 1]
+            d += divergence_pair(vol, uix - ujx, uiy - ujy, dw * rx, dw * ry)
+        out[b] = d
+
+
+@njit(parallel=True, cache=True)
+def _add_gradient(rows, pos_star, delta, n_fluid, offsets, indices, dwr, mass, rho_star, rho0,
+                  no_jump, gradient_form, correction, acc):
+    """acc -= G delta / rho on the given rows; walls mirror delta with no jump."""
+    for b in prange(len(rows)):
+        i = rows[b]
+        ax, ay = pressure_acceleration_at(i, pos_star, delta, n_fluid, offsets, indices, dwr,
+                                          mass, rho_star, rho0, 0.0, 0.0, no_jump,
+                                          gradient_form, correction)
+        acc[i, 0] += ax
+        acc[i, 1] += ay
+
+
+class SurfaceProjection:
+    """The passes of one run; `apply` is called once per step, after the pressure solve."""
+
+    def __init__(self, passes: int, rings: int = 2):
+        self.passes = passes
+        self.rings = rings
+        self.band_size = 0
+        self.skipped = 0  # steps whose band block could not be factorised
+        self._level = np.empty(0, dtype=np.int8)
+        self._no_jump = np.zeros((0, 2))
+
+    def apply(self, A, pos_star, vel_star, acc, wall_acc, g, dt, surface, n_fluid, nbrs, dwr,
+              vol, mass, rho_star, rho0, gradient_form, correction):
+        self.band_size = 0
+        if self.passes == 0:
+            return
+        n = pos_star.shape[0]
+        if len(self._level) != n_fluid:
+            self._level = np.empty(n_fluid, dtype=np.int8)
+        if len(self._no_jump) != n:
+            self._no_jump = np.zeros((n, 2))
+        level = band_levels(surface, n_fluid, nbrs.offsets, nbrs.indices, dwr, self.rings,
+                            self._level)
+        band = np.nonzero((level > 0) & (level <= self.rings))[0]
+        if len(band) == 0:
+            return
+        reach = np.nonzero(level >= 0)[0]  # rows whose gradient sees the band
+        block = A[band][:, band].tocsc().astype(np.float64)
+        pinned = np.diff(A.indptr)[band] == 1  # rows pinned to a value (no fluid neighbours)
+        try:
+            lu = spla.splu(block)
+        except RuntimeError:  # a band island with walls only: singular, leave it to the next step
+            self.skipped += 1
+            return
+        self.band_size = len(band)
+        d = np.empty(len(band))
+        delta = np.zeros(n_fluid)
+        for _ in range(self.passes):
+            _band_divergence(band, pos_star, vel_star, acc, wall_acc, g[0], g[1], dt, n_fluid,
+                             nbrs.offsets, nbrs.indices, dwr, vol, d)
+            rhs = -d / dt
+            rhs[pinned] = 0.0
+            delta[band] = lu.solve(rhs)
+            _add_gradient(reach, pos_star, delta, n_fluid, nbrs.offsets, nbrs.indices, dwr,
+                          mass, rho_star, rho0, self._no_jump, gradient_form, correction, acc)
