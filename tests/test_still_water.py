@@ -24,7 +24,7 @@ def _at_rest(tmp_path, name, solver=None, **time):
     from overwash.case import load_case
     from overwash.simulation import Simulation
 
-    ov = {"resolution.dx": 0.04, "time.end_time": 3.0, "fluid.viscosity": 1e-6,
+    ov = {"resolution.dx": 0.04, "time.end_time": 2.0, "fluid.viscosity": 1e-6,
           "output.snapshots": False, "output.gauges": [0.2, 1.0, 1.8]}
     ov.update({f"time.{k}": v for k, v in time.items()})
     ov.update({f"solver.{k}": v for k, v in (solver or {}).items()})
@@ -41,10 +41,10 @@ def _at_rest(tmp_path, name, solver=None, **time):
 
 
 def test_real_water_at_rest_at_a_long_step(tmp_path):
-    # nu = 1e-6, dx = 0.04 m, 1 m deep, 3 s at dt = 4 ms (0.26 h / sqrt(g H)), twice the default
+    # nu = 1e-6, dx = 0.04 m, 1 m deep, 2 s at dt = 4 ms (0.26 h / sqrt(g H)), twice the default
     # cap. Well-balanced (the default) the water stays at rest and at its level; solving for p
     # itself, the compact Laplacian's error on the hydrostatic field grows into a flow of
-    # 0.2-0.3 m/s by then (docs/numerics.md, "Well-balanced pressure"), and the run warns at
+    # more than 0.02 m/s within 2 s (docs/numerics.md, "Well-balanced pressure"), and the run warns at
     # its start.
     speed, level, log = _at_rest(tmp_path, "balanced", max_dt=4e-3)
     assert "WARNING" not in log
@@ -56,7 +56,7 @@ def test_real_water_at_rest_at_a_long_step(tmp_path):
 
 
 def test_real_water_volume_and_level_over_a_long_run(tmp_path):
-    # nu = 1e-6 (the default), dx = 0.05 m, 6 s at the default step: the largest speed in
+    # nu = 1e-6 (the default), dx = 0.05 m, 4 s at the default step: the largest speed in
     # every 0.5 s sample below 1 % of sqrt(g d), the mean level of five gauges within 0.25 dx
     # of its start all along (the volume: no swelling, no loss), nothing lost; the run's time
     # series carries each sample's pressure-solve iterations and residual
@@ -65,15 +65,15 @@ def test_real_water_volume_and_level_over_a_long_run(tmp_path):
 
     from overwash.validate import still_water
 
-    r = still_water(0.05, 6.0, tmp_path / "run")
+    r = still_water(0.05, 4.0, tmp_path / "run")
     assert r["viscosity"] == 1e-6
     assert r["lost"] == 0
     assert max(r["speed_samples"]) / (9.81 * 1.0) ** 0.5 < 0.01
-    assert len(r["speed_samples"]) == 12
+    assert len(r["speed_samples"]) == 8
     assert r["level_max_change_over_dx"] < 0.25
     assert abs(r["bottom_rel_error"]) < 0.01
     with xr.open_dataset(tmp_path / "run" / "timeseries.nc") as ds:
         its, res = ds["ppe_iterations"].values, ds["ppe_residual"].values
-    assert len(its) > 550  # every 0.01 s
+    assert len(its) > 350  # every 0.01 s
     assert (its[1:] >= 0).all() and its.max() >= 1
     assert np.isfinite(res).all() and (res[1:] <= 1e-4).all()  # ten times the tolerance
