@@ -278,19 +278,20 @@ class Solver(_Strict):
         "or 'corrected' (difference form with kernel-gradient correction)",
     )
     pressure_position: Literal["end", "midpoint"] = Field(
-        "end",
-        description="where the pressure solve sees the particles: 'end' r^n + dt u* (the paper's "
-        "Eq. 15), which damps a gravity wave by about pi omega dt / 2 per period (4 % at "
-        "T = 1.2 s and dt = 5 ms), or 'midpoint' r^n + dt/2 u*, which does not; use the midpoint "
-        "with surface_projection_passes = 3, without which it lets short surface waves grow: "
-        "docs/numerics.md, 'Time integration'",
+        "midpoint",
+        description="where the pressure solve sees the particles: 'midpoint' r^n + dt/2 u*, "
+        "neutral for a gravity wave, or 'end' r^n + dt u* (the paper's Eq. 15), which damps one "
+        "by about pi omega dt / 2 per period (4 % at T = 1.2 s and dt = 5 ms); the midpoint needs "
+        "the surface projection passes, without which short surface waves grow: docs/numerics.md, "
+        "'Time integration'",
     )
     surface_projection_passes: Int = Field(
-        0, ge=0, le=10,
+        3, ge=0, le=10,
         description="passes that remove, within the step, the divergence the pressure solve leaves "
         "in the rows next to the free surface (its compact Laplacian is not the divergence of its "
-        "corrected gradient there); left to the next step, it made short surface waves grow under "
-        "the midpoint solve. 0 = off; 3 with the midpoint solve: docs/numerics.md, 'Time integration'",
+        "corrected gradient there); left to the next step, it makes short surface waves grow under "
+        "the midpoint solve. 0 = off (enough with the end solve): docs/numerics.md, 'Time "
+        "integration'",
     )
     well_balanced: Bool = Field(
         True,

@@ -434,7 +434,9 @@ class ISPHStep:
         if steps > 1:
             fastest = float(self._skin.max(initial=0.0)) - margin
             served = (0.5 * MAX_SKIN * h - margin) / fastest if fastest > 0.0 else 1.0
-            steps = int(min(steps, served)) if math.isfinite(served) else 1
+            # at least 1: where the fastest particle moves more than the skin's half in one
+            # step (served < 1) the list still has to hold this step's pairs
+            steps = max(1, int(min(steps, served))) if math.isfinite(served) else 1
         skin = min(MAX_SKIN * h, 2.0 * steps * (self.u_max + g * dt) * dt + 0.05 * h)
         if steps <= 1:
             self._nb_radius = 0.0  # this list serves one step
