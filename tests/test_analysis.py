@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from overwash.analysis import (
+    harmonic_amplitudes,
     crest_to_trough_amplitude,
     harmonic_fit,
     phase_wavenumber,
@@ -66,6 +67,19 @@ def test_harmonic_fit_amplitude_phase_mean():
     assert amp == pytest.approx(A, rel=1e-3)
     assert phase == pytest.approx(1.0, abs=1e-9)
     assert mean == pytest.approx(0.01, abs=1e-9)
+
+
+def test_harmonic_amplitudes_with_drift():
+    """Harmonics 1-3 over one period beside a drift of the mean: recovered exactly (a lone
+    second-harmonic fit with a drift picks up part of the first harmonic)."""
+    T = 1.5
+    t = np.linspace(0.0, 3.0, 601)
+    eta = 0.02 + 0.004 * t / T + 0.016 * np.cos(2 * np.pi * t / T - 0.3) \
+        + 0.0005 * np.sin(4 * np.pi * t / T) + 0.0002 * np.cos(6 * np.pi * t / T + 1.0)
+    a = harmonic_amplitudes(t, eta, T, 1.0, 2.5, n=3)
+    assert np.allclose(a, [0.016, 0.0005, 0.0002], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError):
+        harmonic_amplitudes(t, eta, T, 1.0, 1.01, n=3)
 
 
 def test_harmonic_fit_with_nans():

@@ -98,17 +98,18 @@ def test_neighbour_list_holds_every_pair_the_step_needs(tmp_path):
 def test_a_kept_neighbour_list_still_holds_every_pair(tmp_path):
     """solver.neighbour_list_steps = 4: a list is kept over steps while every particle stays
     inside its skin (isph/step.py::list_holds). Over 12 steps of the collapsing dam break
-    (speeds 0 to ~4 m/s; dt = max_dt = 1 ms, so that the fastest particle moves 0.07h a step
+    (speeds up to ~3.5 m/s; then dt = max_dt = 1 ms, so that the fastest particle moves 0.07h a step
     and lists are kept) the list in use must hold every pair closer than 2h at r* and at
     r^{n+1}, and be kept on some steps and rebuilt on others."""
     case = load_case(ROOT / "cases" / "dam_break.toml",
                      overrides={"resolution.dx": 0.05, "time.end_time": 1.0,
-                                "time.max_dt": 0.001, "output.snapshots": False,
+                                "time.max_dt": 0.05, "output.snapshots": False,
                                 "solver.neighbour_list_steps": 4})
     sim = Simulation(case, tmp_path / "k4", progress=False)
     st, p = sim.step, sim.particles
     captured = _spy_on_list_builds(st)
-    sim.run(end_time=0.2)
+    sim.run(end_time=0.15)  # at the CFL-limited step, to the speeds where the check bites
+    sim.case.time.max_dt = 0.001
     kept = 0
     for _ in range(12):
         dt, _ = st.stable_dt()

@@ -1,21 +1,7 @@
-"""Coarse still-water run (CI version of validation/still_water.py): hydrostatics and quiet."""
-import sys
+"""Still water at nu = 1e-6 (CI versions of validation/still_water.py): at rest, at its level,
+hydrostatic, over a long run and at a long step. (`overwash validate --quick`, in
+tests/test_validate.py, runs the tank at dx = 0.05 m for 1.5 s: bottom pressure, dp/dy, speed.)"""
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "validation"))
-
-import still_water  # noqa: E402
-
-
-def test_still_water_coarse(tmp_path):
-    # dx = 0.05 (20 particles over the depth), 1.5 s. With p = 0 at the water's edge (the
-    # default surface_pressure "offset") the bottom read -0.006 % here; with p = 0 on the
-    # surface particles it would read rho g (d - dx/2), -2.5 %, and fail.
-    r = still_water.run(0.05, 1.5, tmp_path / "run")
-    assert r["lost"] == 0
-    assert abs(r["bottom_rel_error"]) < 0.01
-    assert abs(r["profile_slope_rel_error"]) < 0.02
-    assert r["max_speed_over_sqrt_gd"] < 0.01
 
 
 def _at_rest(tmp_path, name, solver=None, **time):
@@ -43,16 +29,16 @@ def _at_rest(tmp_path, name, solver=None, **time):
 def test_real_water_at_rest_at_a_long_step(tmp_path):
     # nu = 1e-6, dx = 0.04 m, 1 m deep, 2 s at dt = 4 ms (0.26 h / sqrt(g H)), twice the default
     # cap. Well-balanced (the default) the water stays at rest and at its level; solving for p
-    # itself, the compact Laplacian's error on the hydrostatic field grows into a flow of
-    # more than 0.02 m/s within 2 s (docs/numerics.md, "Well-balanced pressure"), and the run warns at
-    # its start.
+    # itself, the compact Laplacian's error on the hydrostatic field grows within 2 s into a
+    # flow faster than the still-water validation allows, 1 % of sqrt(g d) (docs/numerics.md,
+    # "Well-balanced pressure"), and the run warns at its start.
     speed, level, log = _at_rest(tmp_path, "balanced", max_dt=4e-3)
     assert "WARNING" not in log
     assert speed < 0.002  # of sqrt(g d); the validation asks for 0.01
     assert level < 0.25 * 0.04
     speed_p, _, log_p = _at_rest(tmp_path, "for_p", solver={"well_balanced": False}, max_dt=4e-3)
     assert "well_balanced" in log_p and "WARNING" in log_p
-    assert speed_p > 0.02
+    assert speed_p > 0.01
 
 
 def test_real_water_volume_and_level_over_a_long_run(tmp_path):

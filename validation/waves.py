@@ -139,7 +139,10 @@ def main(argv=None):
                   f"wall, mean dt {res['mean_dt']:.2e} s, mean PPE iterations "
                   f"{res['mean_iterations']:.1f}")
         print(f"# {name}: window [{res['window'][0]:.2f}, {res['window'][1]:.2f}] s ({res['window'][2]} periods), "
-              f"A per gauge {', '.join(f'{x:.4f}' for x in res['amplitudes'])} m", flush=True)
+              f"A per gauge {', '.join(f'{x:.4f}' for x in res['amplitudes'])} m, first harmonic "
+              f"{', '.join(f'{x:.4f}' for x in res['first_harmonic'])} m, second / first "
+              f"{', '.join(f'{x / y:.3f}' for x, y in zip(res['second_harmonic'], res['first_harmonic']))}",
+              flush=True)
         (a.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=float))
 
     print()

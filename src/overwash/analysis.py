@@ -175,6 +175,25 @@ def harmonic_fit(t, eta, period: float, t_start: float, t_end: float,
     return amplitude, phase, float(mean)
 
 
+def harmonic_amplitudes(t, eta, period: float, t_start: float, t_end: float, n: int = 3,
+                        trend: bool = True) -> np.ndarray:
+    """Amplitudes of the harmonics 1..n of the period, fitted together with the mean [and a
+    linear drift] by least squares over [t_start, t_end). Fitted jointly, a drift does not
+    leak the first harmonic into the higher ones as it does into a lone fit of one of them."""
+    t, eta = _as_record(t, eta)
+    m = _window_mask(t, t_start, t_end) & np.isfinite(eta) & np.isfinite(t)
+    if np.count_nonzero(m) < 2 * n + 2:
+        raise ValueError(f"window [{t_start}, {t_end}) holds {np.count_nonzero(m)} finite "
+                         f"samples; need at least {2 * n + 2} for {n} harmonics")
+    tt = t[m] - t_start
+    cols = [np.ones_like(tt)] + ([tt / period] if trend else [])
+    for k in range(1, n + 1):
+        w = 2.0 * math.pi * k / period
+        cols += [np.cos(w * tt), np.sin(w * tt)]
+    c = np.linalg.lstsq(np.column_stack(cols), eta[m], rcond=None)[0][len(cols) - 2 * n:]
+    return np.hypot(c[0::2], c[1::2])
+
+
 class PhaseFit(NamedTuple):
     """Result of :func:`phase_wavenumber`.
 

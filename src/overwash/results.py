@@ -147,6 +147,36 @@ def plot_timeseries(run_dir: Path, path: Path, dpi: int = 100) -> Path:
     return path
 
 
+def plot_plate(run_dir: Path, path: Path, dpi: int = 100) -> Path:
+    """The plate's log: heave and pitch, the largest bending stress, and the surface stress
+    along the plate against time."""
+    import xarray as xr
+
+    plt = _pyplot()
+    with xr.open_dataset(run_dir / "plate.nc") as ds:
+        t, heave, pitch = ds["time"].values, ds["heave"].values, ds["pitch_deg"].values
+        s, sig = ds["plate_s"].values, ds["bending_stress"].values
+        sig_max, s_max = ds["max_stress"].values, ds["max_stress_s"].values
+    fig, axes = plt.subplots(3, 1, figsize=TIMESERIES_SIZE, sharex=True)
+    axes[0].plot(t, 1e3 * heave, lw=1, label="heave [mm]")
+    axes[0].plot(t, pitch, lw=1, label="pitch [deg]")
+    axes[0].legend(fontsize=7, loc="upper right")
+    axes[0].set_title(f"{run_dir.name}: plate")
+    axes[1].plot(t, 1e-6 * sig_max, lw=1, color="k")
+    axes[1].set_ylabel("largest bending\nstress [MPa]")
+    lim = float(np.nanmax(np.abs(sig), initial=0.0)) * 1e-6 or 1.0
+    mesh = axes[2].pcolormesh(t, s, 1e-6 * sig.T, cmap="RdBu_r", vmin=-lim, vmax=lim,
+                              shading="nearest", rasterized=True)
+    axes[2].plot(t, s_max, ".", ms=2, color="k", label="largest |stress|")
+    fig.colorbar(mesh, ax=axes[2], label="stress, bottom face [MPa]", orientation="horizontal",
+                 fraction=0.08, pad=0.25)
+    axes[2].set_ylabel("s along the plate [m]")
+    axes[2].set_xlabel("t [s]")
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _fluid_snapshot(vtu: Path):
     from .io.vtk import read_vtu
 
@@ -189,12 +219,15 @@ def _frame(ax, bounds):
 
 
 def plot_run(run_dir: Path, dpi: int = 100) -> list[Path]:
-    """figures/timeseries.png and, for the last snapshot, snapshot_speed.png and _pressure.png."""
+    """figures/timeseries.png, plate.png where the case has a plate, and, for the last snapshot,
+    snapshot_speed.png and _pressure.png."""
     run_dir = _require_run(run_dir)
     case = _case(run_dir)
     out = run_dir / "figures"
     out.mkdir(exist_ok=True)
     paths = [plot_timeseries(run_dir, out / "timeseries.png", dpi)]
+    if (run_dir / "plate.nc").is_file():
+        paths.append(plot_plate(run_dir, out / "plate.png", dpi))
     snaps = _snapshots(run_dir)
     if snaps:
         t, vtu = snaps[-1]

@@ -263,10 +263,16 @@ class Simulation:
         hyd = self.case.fluid.density * self.case.fluid.gravity * self.still_level
         removed = np.zeros(p.n, dtype=bool)
         removed[:p.n_fluid] = self.guards.removed
-        write_vtu(self.run_dir / "snapshots" / name, p.pos,
-                  {"velocity": p.vel, "pressure": p.pressure, "p_over_p_hyd": p.pressure / hyd,
-                   "kind": p.kind.astype(np.int32), "free_surface": p.surface.astype(bool),
-                   "div_r": p.div_r, "removed": removed}, time=self.t)
+        fields = {"velocity": p.vel, "pressure": p.pressure, "p_over_p_hyd": p.pressure / hyd,
+                  "kind": p.kind.astype(np.int32), "free_surface": p.surface.astype(bool),
+                  "div_r": p.div_r, "removed": removed}
+        plate = self.step.plate
+        if plate is not None:  # the surface bending stress at each plate particle's station
+            a, b = self.step.plate_range
+            stress = np.zeros(p.n)
+            stress[a:b] = plate.bending_stress(plate.ref[:, 0])
+            fields["bending_stress"] = stress
+        write_vtu(self.run_dir / "snapshots" / name, p.pos, fields, time=self.t)
         self._pvd.add(self.t, name)
         self.snapshot_count += 1
 

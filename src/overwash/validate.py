@@ -40,7 +40,7 @@ class Settings:
     still_end: float
     wave_dx: float
     wave_cases: tuple[str, ...]
-    max_end_periods: float | None
+    stop_at_window_end: bool  # end the wave runs when the measuring window ends
     tol_bottom: float  # |p_bottom / (rho g d) - 1|
     tol_slope: float  # |slope / (rho g) - 1|
     tol_speed: float  # max speed / sqrt(g d)
@@ -52,7 +52,7 @@ class Settings:
 # theory for the simulated fluid, i.e. with the viscous decay of the case's nu between paddle
 # and gauges (theory.progressive_wave_damping; measured -1.28 % and -1.24 % at dx = 0.01 m,
 # 2026-12-14; against inviscid theory -4.25 % and -2.68 %, also in the table of waves.py).
-FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), None,
+FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), False,
                 0.015, 0.015, 0.01, 0.02, 0.02)
 # Quick (CI): dx = 0.05 m. Still water: with p = 0 at the water's edge (surface_pressure
 # "offset", the default) the bottom read -0.006 % (it was -2.5 % = dx/(2d) with p = 0 on the
@@ -63,7 +63,7 @@ FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), None,
 # to +33 % and lambda by -7 % to +13 %, not converging monotonically: at this resolution the
 # check can only say "a wave of about the right height and phase speed", so the tolerances are
 # 25 % on A and 10 % on lambda. It catches a broken wave maker, solver or gauge, nothing finer.
-QUICK = Settings(0.05, 1.5, 0.05, ("wave_T1.5_small", "wave_T1.2_small"), None,
+QUICK = Settings(0.05, 1.5, 0.05, ("wave_T1.5_small", "wave_T1.2_small"), True,
                  0.01, 0.02, 0.01, 0.10, 0.25)
 
 
@@ -247,11 +247,16 @@ def window(period, cg, x_first, x_last, transient_periods, end):
     return t1 - n * period, t1, n
 
 
-def wave_end_time(period: float, max_end_periods: float | None = None) -> float:
+def wave_end_time(period: float, max_end_periods: float | None = None,
+                  stop_at_window_end: bool = False) -> float:
+    """Until a reflection from the beach toe could reach the nearest gauge (the waves run on
+    to the beach and break there), or with stop_at_window_end only until the measuring window
+    ends (it could reach the farthest one); at least to t = 3.5 T, the profile's time."""
     from .theory import group_velocity
 
     cg = group_velocity(period, DEPTH)
-    t_end = max((2 * BEACH_TOE - GAUGES[0]) / cg + 0.05, 3.5 * period + 0.05)
+    x = GAUGES[-1] if stop_at_window_end else GAUGES[0]
+    t_end = max((2 * BEACH_TOE - x) / cg + 0.05, 3.5 * period + 0.05)
     if max_end_periods is not None:
         t_end = min(t_end, max(max_end_periods, 3.5) * period + 0.05)
     return t_end
@@ -259,15 +264,18 @@ def wave_end_time(period: float, max_end_periods: float | None = None) -> float:
 
 def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
                   max_end_periods: float | None = None, case_file: Path | None = None,
-                  viscosity: float | None = None, overrides: dict | None = None) -> dict:
+                  viscosity: float | None = None, overrides: dict | None = None,
+                  stop_at_window_end: bool = False) -> dict:
     """Run one wave case into out/name; snapshots every T/2 (so t = 3.5 T is one of them).
     viscosity: fluid.viscosity for the run (default: the case's, the paper's 1e-3);
-    overrides: further case settings, dotted key -> value."""
+    overrides: further case settings, dotted key -> value; stop_at_window_end: see
+    wave_end_time."""
     from .case import load_case
     from .simulation import Simulation
 
     T = WAVE_CASES[name]["period"]
-    ov = {"resolution.dx": dx, "time.end_time": wave_end_time(T, max_end_periods),
+    ov = {"resolution.dx": dx,
+          "time.end_time": wave_end_time(T, max_end_periods, stop_at_window_end),
           "time.max_dt": max_dt, "output.gauges": GAUGES, "output.snapshot_interval": T / 2}
     if viscosity is not None:
         ov["fluid.viscosity"] = viscosity
@@ -295,8 +303,8 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
     Returns (results, snapshot, case)."""
     import xarray as xr
 
-    from .analysis import (crest_to_trough_amplitude, harmonic_fit, wavelength_from_phase,
-                           wavelength_from_profile)
+    from .analysis import (crest_to_trough_amplitude, harmonic_amplitudes, harmonic_fit,
+                           wavelength_from_phase, wavelength_from_profile)
     from .case import load_case
     from .probes import surface_elevation
     from .theory import group_velocity, piston_amplitude, progressive_wave_damping, wavelength
@@ -313,6 +321,9 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
     w0, w1, nper = window(T, cg, xs_g[0], xs_g[-1], transient, t[-1])
     amps = [crest_to_trough_amplitude(t, eta[:, g], T, w0, w1) for g in range(len(xs_g))]
     harm = [harmonic_fit(t, eta[:, g], T, w0, w1, trend=True)[0] for g in range(len(xs_g))]
+    # the second harmonic, which linear theory leaves out: a piston makes a free one beside
+    # the bound one, and their beat moves each gauge's crest-to-trough height off A_1st
+    harm2 = [float(harmonic_amplitudes(t, eta[:, g], T, w0, w1, n=3)[1]) for g in range(len(xs_g))]
     lam_phase = wavelength_from_phase(xs_g, t, eta.T, T, w0, w1, trend=True)
     ts, pos, data = snapshot_at(run_dir, 3.5 * T)
     fluid = pos[data["kind"] == 0]
@@ -322,6 +333,7 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
     lam_profile = wavelength_from_profile(xs, np.nan_to_num(profile), crossings="both")
     res = dict(name=name, period=T, stroke=spec["stroke"], dx=dx, window=(w0, w1, nper),
                amplitudes=amps, A=float(np.mean(amps)), A_harmonic=float(np.mean(harm)),
+               first_harmonic=harm, second_harmonic=harm2,
                lam_phase=lam_phase, lam_profile=lam_profile, t_profile=ts,
                lam_linear=wavelength(T, DEPTH), A_linear=piston_amplitude(T, DEPTH, spec["stroke"]))
     res["err_lam"] = res["lam_phase"] / res["lam_linear"] - 1
@@ -353,8 +365,9 @@ def run_validation(out: Path, quick: bool = False, log=print) -> list[Check]:
     log(f"still water: dx = {s.still_dx} m, {s.still_end} s ...")
     checks += still_water_checks(still_water(s.still_dx, s.still_end, out / "still_water"), s)
     for name in s.wave_cases:
-        log(f"{name}: dx = {s.wave_dx} m, to t = {wave_end_time(WAVE_CASES[name]['period'], s.max_end_periods):.2f} s ...")
-        simulate_wave(name, s.wave_dx, out, max_end_periods=s.max_end_periods)
+        t_end = wave_end_time(WAVE_CASES[name]["period"], stop_at_window_end=s.stop_at_window_end)
+        log(f"{name}: dx = {s.wave_dx} m, to t = {t_end:.2f} s ...")
+        simulate_wave(name, s.wave_dx, out, stop_at_window_end=s.stop_at_window_end)
         res, _, _ = analyse_wave(name, out / name)
         checks += wave_checks(res, s)
     log(f"({time.perf_counter() - t0:.0f} s)")

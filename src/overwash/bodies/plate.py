@@ -242,6 +242,33 @@ class PlateBody:
             return np.zeros_like(s)
         return self.modes.shapes(s).T @ self.q[self.i_modes]
 
+    def curvature(self, s: np.ndarray) -> np.ndarray:
+        """w''(s) [1/m] of the elastic deflection (the rigid motion does not bend the plate)."""
+        if not self.n_modes:
+            return np.zeros_like(np.asarray(s, dtype=float))
+        return self.modes.deflection(s, self.q[self.i_modes], order=2)
+
+    def bending_strain(self, s: np.ndarray) -> np.ndarray:
+        """Surface strain H w''(s) of the bottom face (H the half thickness; the top face has
+        the opposite sign): positive where the bottom is stretched, i.e. where the plate sags."""
+        return 0.5 * self.thickness * self.curvature(s)
+
+    def bending_stress(self, s: np.ndarray) -> np.ndarray:
+        """Surface bending stress sigma = E H w''(s) [Pa] of Euler-Bernoulli theory, bottom
+        face, tension positive (the top face carries -sigma)."""
+        if not self.n_modes:
+            return np.zeros_like(np.asarray(s, dtype=float))
+        return self.spec.youngs_modulus * self.bending_strain(s)
+
+    def largest_stress(self, stations: int = 401) -> tuple[float, float]:
+        """(sigma, s): the bending stress of largest magnitude along the plate (sign kept),
+        and where, on `stations` evenly spaced stations from end to end (w'' is zero at the
+        free ends and smooth between, so a few stations per mode's half wavelength resolve it)."""
+        s = np.linspace(-0.5 * self.length, 0.5 * self.length, stations)
+        sig = self.bending_stress(s)
+        k = int(np.argmax(np.abs(sig)))
+        return float(sig[k]), float(s[k])
+
     def overwash(self, fluid_pos: np.ndarray, dx: float) -> dict[str, float]:
         """Water on top of the plate: volume per unit width, largest depth, wet fraction.
 

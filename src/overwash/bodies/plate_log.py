@@ -1,4 +1,5 @@
-"""The plate's time series: motion, modal amplitudes, deflection and the water washing over it.
+"""The plate's time series: motion, modal amplitudes, deflection, bending stress and the water
+washing over it.
 
 Written to plate.nc (xarray/NetCDF) and plate.csv next to the gauge time series, at the probe
 interval. With a sinusoidal paddle the scaled time of the paper, t* = (t - t0)/T with
@@ -21,7 +22,9 @@ class PlateLog:
         self.plate = plate
         self.dx = case.resolution.dx
         self.s = np.linspace(-0.5 * plate.length, 0.5 * plate.length, N_DEFLECTION)
-        self.names = list(plate.state()) + ["overwash_volume", "overwash_max_depth", "wet_fraction"]
+        self.names = list(plate.state()) + ["max_stress", "max_stress_s", "max_strain",
+                                            "overwash_volume", "overwash_max_depth", "wet_fraction"]
+        self._n_state = len(plate.state())
         self.rows: list[np.ndarray] = []
         self.period = self.t0 = None
         pd = case.geometry.paddle
@@ -35,11 +38,15 @@ class PlateLog:
     def sample(self, t: float, particles) -> None:
         st = self.plate.state()
         ow = self.plate.overwash(particles.pos[: particles.n_fluid], self.dx)
-        row = [t] + [st[k] for k in self.names[: len(st)]] + [ow[k] for k in self.names[len(st):]]
-        self.rows.append(np.concatenate([row, self.plate.deflection(self.s)]))
+        sig, s_at = self.plate.largest_stress()
+        strain = float(self.plate.bending_strain(np.array([s_at]))[0])
+        row = ([t] + [st[k] for k in self.names[: self._n_state]] + [sig, s_at, strain]
+               + [ow[k] for k in self.names[self._n_state + 3:]])
+        self.rows.append(np.concatenate([row, self.plate.deflection(self.s),
+                                         self.plate.bending_stress(self.s)]))
 
     def as_array(self) -> np.ndarray:
-        width = 1 + len(self.names) + N_DEFLECTION
+        width = 1 + len(self.names) + 2 * N_DEFLECTION
         return np.asarray(self.rows, dtype=float).reshape(-1, width)
 
     def restore(self, arr: np.ndarray) -> None:
@@ -50,14 +57,21 @@ class PlateLog:
         t = a[:, 0]
         k = len(self.names)
         variables = {name: a[:, 1 + i] for i, name in enumerate(self.names)}
-        variables["deflection"] = (a[:, 1 + k:], "plate_s")
+        variables["deflection"] = (a[:, 1 + k:1 + k + N_DEFLECTION], "plate_s")
+        variables["bending_stress"] = (a[:, 1 + k + N_DEFLECTION:], "plate_s")
         units = {"plate_x": "m", "plate_y": "m", "heave": "m", "surge": "m", "pitch_deg": "degree",
                  "force_y": "N/m", "overwash_volume": "m^2", "overwash_max_depth": "m",
-                 "wet_fraction": "1", "deflection": "m"}
+                 "wet_fraction": "1", "deflection": "m", "max_stress": "Pa", "max_stress_s": "m",
+                 "max_strain": "1", "bending_stress": "Pa"}
         attrs = {n: {"units": units.get(n, "m")} for n in variables}
         attrs["overwash_volume"]["long_name"] = "water on top of the plate per unit width"
         attrs["heave"]["long_name"] = "vertical displacement of the centre of mass from its start"
         attrs["deflection"]["long_name"] = "elastic deflection along the plate (modal sum)"
+        attrs["bending_stress"]["long_name"] = ("surface bending stress E H w'' along the plate "
+                                                "(bottom face, tension positive)")
+        attrs["max_stress"]["long_name"] = "bending stress of largest magnitude along the plate"
+        attrs["max_stress_s"]["long_name"] = "where max_stress is, from the plate's centre"
+        attrs["max_strain"]["long_name"] = "surface strain H w'' where max_stress is"
         if self.period is not None:
             variables["t_star"] = (t - self.t0) / self.period
             attrs["t_star"] = {"units": "1", "long_name": "(t - t0)/T, t0 = T (X0 - L)/lambda"}

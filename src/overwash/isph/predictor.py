@@ -1,10 +1,10 @@
 """Predictor (Eqs. 14-16, 39): u* = u^n + dt (nu lap u^n + g), r* = r^n + theta dt u*.
 
-theta = 1 is the paper's Eq. 15 (the default), which damps a gravity wave by about
-pi omega dt / 2 per period (4 % at T = 1.2 s and dt = 5 ms); theta = 1/2 puts the pressure solve
-at the step's midpoint, which with the trapezoidal position update of Eq. 23 does not damp a
-linear oscillator, and needs the surface projection passes to keep short free-surface waves
-from growing (surface_projection.py; docs/numerics.md, "Time integration").
+theta = 1/2 (the default) puts the pressure solve at the step's midpoint, which with the
+trapezoidal position update of Eq. 23 does not damp a linear oscillator; theta = 1 is the
+paper's Eq. 15, which damps a gravity wave by about pi omega dt / 2 per period (4 % at
+T = 1.2 s and dt = 5 ms). The midpoint relies on the surface projection passes to keep short
+free-surface waves from growing (surface_projection.py; docs/numerics.md, "Time integration").
 """
 from __future__ import annotations
 
