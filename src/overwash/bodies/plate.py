@@ -142,6 +142,10 @@ class PlateBody:
         c[1] += q[self.i_heave]
         return c
 
+    def centre_velocity(self, qd=None) -> np.ndarray:
+        qd = self.qd if qd is None else qd
+        return np.array([qd[self.i_surge] if self.surge else 0.0, qd[self.i_heave]])
+
     def deflection_at_particles(self, q=None) -> np.ndarray:
         q = self.q if q is None else q
         return self.zeta @ q[self.i_modes] if self.n_modes else np.zeros(self.n)
