@@ -89,3 +89,44 @@ def test_water_in_front_of_a_wall_is_left_alone(basin):
     wall_contact(pos, vel, 1, nb.offsets, nb.indices, DX, normal, depth)
     np.testing.assert_array_equal(pos[0], x)
     np.testing.assert_array_equal(vel[0], v)
+
+
+DROP = """
+name = "drop"
+[fluid]
+viscosity = 1.0e-6
+[resolution]
+dx = 0.02
+[[geometry.fluid]]
+polygon = [[0.0, 0.0], [0.4, 0.0], [0.4, 0.1], [0.0, 0.1], [0.0, 0.0]]
+[[geometry.fluid]]
+polygon = [[0.2, 0.6], [{right}, 0.6], [{right}, 0.62], [0.2, 0.62], [0.2, 0.6]]
+[[geometry.wall]]
+polyline = [[0.0, 1.0], [0.0, 0.0], [0.4, 0.0], [0.4, 1.0]]
+solid_side = "right"
+[time]
+end_time = 1.0
+max_dt = 0.002
+[output]
+snapshots = false
+"""
+
+
+@pytest.mark.parametrize("right", [0.22, 0.26])
+def test_a_drop_in_the_air_falls_freely(tmp_path, right):
+    """One particle, or a row of three, in the air above a pool: the well-balanced form
+    applies the hydrostatic field's gradient where the gradient correction holds; a drop whose
+    support is too sparse for it must fall at g (it floated: p - p_h has no gradient there)."""
+    from overwash.case import loads_case
+    from overwash.simulation import Simulation
+
+    sim = Simulation(loads_case(DROP.format(right=right)), tmp_path / "run", progress=False)
+    p = sim.particles
+    drop = np.nonzero(p.pos[:p.n_fluid, 1] > 0.5)[0]
+    assert len(drop) == (1 if right == 0.22 else 3)
+    y0 = p.pos[drop, 1].copy()
+    sim.run(end_time=0.2)
+    fall = y0 - p.pos[drop, 1]
+    g = 9.81
+    assert np.allclose(fall, 0.5 * g * 0.2 ** 2, rtol=0.02), fall  # 0.196 m
+    assert np.allclose(p.vel[drop, 1], -g * 0.2, rtol=0.02), p.vel[drop]

@@ -5,6 +5,7 @@ import math
 
 from numba import njit, prange
 
+from ..kernels import kernel_w_dwr
 from .pairs import mirrored_wall_pressure, pressure_difference_pair, pressure_gradient_pair
 
 
@@ -60,6 +61,51 @@ def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h,
         acc[i, 0], acc[i, 1] = pressure_acceleration_at(
             i, pos_star, pressure, n_fluid, offsets, indices, dwr, mass, rho_star, rho0, gx, gy,
             wall_acc, gradient_form, correction)
+
+
+@njit(parallel=True, cache=True)
+def hydrostatic_acceleration(pos_star, n_fluid, offsets, indices, h, kernel_id, vol, gx, gy,
+                             correction, acc):
+    """acc += -(1/rho0) grad p_h, p_h = rho0 g . (r - r_level), the well-balanced form's share.
+
+    Where the kernel-gradient correction holds, the corrected gradient of the linear p_h is
+    exact and this is -g. Where it falls back to the identity (|det M| <= 0.25: spray, a
+    particle with a few neighbours or none) the corrector's uncorrected gradient of p_h is
+    M grad p_h, so its share is -M g; -g there would hold a lone particle up against gravity
+    (p - p_h has no gradient without neighbours), and it would rise or float. With -M g those
+    rows get the uncorrected gradient of p itself, as without the well-balanced form.
+    M is recomputed as in free_surface.surface_pass, for the rows whose correction is the
+    identity."""
+    for i in prange(n_fluid):
+        if not (correction[i, 0] == 1.0 and correction[i, 1] == 0.0
+                and correction[i, 2] == 0.0 and correction[i, 3] == 1.0):
+            acc[i, 0] -= gx
+            acc[i, 1] -= gy
+            continue
+        mxx = 0.0
+        mxy = 0.0
+        myx = 0.0
+        myy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            rx = pos_star[i, 0] - pos_star[j, 0]
+            ry = pos_star[i, 1] - pos_star[j, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            dw = kernel_w_dwr(r2, h, kernel_id)[1]
+            dwx = dw * rx
+            dwy = dw * ry
+            mxx -= vol * rx * dwx
+            mxy -= vol * rx * dwy
+            myx -= vol * ry * dwx
+            myy -= vol * ry * dwy
+        if abs(mxx * myy - mxy * myx) > 0.25:  # a corrected row whose inverse is I
+            acc[i, 0] -= gx
+            acc[i, 1] -= gy
+        else:
+            acc[i, 0] -= mxx * gx + mxy * gy
+            acc[i, 1] -= myx * gx + myy * gy
 
 
 @njit(parallel=True, cache=True)

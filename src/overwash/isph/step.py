@@ -30,7 +30,7 @@ from ..case.schema import Case
 from ..kernels import KERNEL_IDS, SUPPORT, lattice_kernel_sum
 from ..neighbours import CellGrid
 from ..particles import PADDLE, PLATE, Particles
-from .corrector import correct, pressure_acceleration, wall_contact
+from .corrector import correct, hydrostatic_acceleration, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
 from .ppe import AssemblyBuffers, PressureSolver, assemble, hydrostatic_pressure, surface_pressure
 from .predictor import effective_viscosity, predict
@@ -368,13 +368,15 @@ class ISPHStep:
 
         t4 = time.perf_counter()
         # -(1/rho*) grad of the PPE's unknown, walls mirrored with the same jump as in the PPE;
-        # p_h's gradient rho0 g is applied exactly: its share of the acceleration is -g
+        # p_h's gradient rho0 g is applied exactly (its share -g) where the gradient correction
+        # holds (hydrostatic_acceleration)
         pressure_acceleration(self.pos_star, self._departure if self.well_balanced else p.pressure,
                               nf, nbrs.offsets, nbrs.indices, dwr, h, kid, mass, self.rho_star,
                               rho0, g_ppe[0], g_ppe[1], p.wall_acc, self.gradient_form,
                               self.correction, self.acc)
         if self.well_balanced:
-            self.acc -= self.g
+            hydrostatic_acceleration(self.pos_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
+                                     self.g[0], self.g[1], self.correction, self.acc)
         self.surface_projection.apply(A, self.pos_star, self.vel_star, self.acc, p.wall_acc,
                                       self.g, dt, p.surface, nf, nbrs, dwr, vol, mass,
                                       self.rho_star, rho0, self.gradient_form, self.correction)
