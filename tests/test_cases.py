@@ -118,5 +118,5 @@ def test_dam_break_is_pysphs_geometry():
     (wall,) = case.geometry.wall
     assert wall.polyline == [(0.0, 4.0), (0.0, 0.0), (4.0, 0.0), (4.0, 4.0)]
     assert wall.solid_side == "right"
-    assert case.geometry.paddle is None and case.geometry.plate is None
+    assert case.geometry.paddle is None and not case.geometry.plates
     assert case.resolution.dx == 0.03 and case.time.end_time == 0.6

@@ -106,7 +106,7 @@ def test_released_plate_floats_stably(tmp_path):
     assert abs(heave.mean() + 0.005) < 0.0015, heave.mean()
     assert abs(ds.pitch_deg.values).max() < 0.5
     # the added mass in heave is of order rho pi L^2 / 2 = 390 kg/m, 40 times the plate
-    assert 200.0 < sim.step.plate.added_mass[0, 0] < 1000.0
+    assert 200.0 < sim.step.plates.added_mass[0, 0] < 1000.0
 
 
 def test_explicit_coupling_diverges(tmp_path):
@@ -175,4 +175,4 @@ def test_added_mass_is_not_refreshed_early_at_rest(tmp_path):
     sim, _ = run(tmp_path, 0.3, plate="fixed = true\nadded_mass_interval = 100000")
     assert sim.iteration > 100
     assert sim.step.added_mass_updates == 1
-    assert sim.step.added_mass_change < sim.case.geometry.plate.added_mass_tolerance
+    assert sim.step.added_mass_change < sim.case.geometry.plates[0].added_mass_tolerance

@@ -49,7 +49,7 @@ def main(argv=None):
     except RunStopped as exc:
         finished, why = False, str(exc)
         sim.write_timeseries()
-    pl = case.geometry.plate
+    pl = case.geometry.plates[0]
     with xr.open_dataset(a.out / "plate.nc") as ds, xr.open_dataset(a.out / "timeseries.nc") as ts:
         t, y, heave, pitch = (ds.time.values, ds.plate_y.values, ds.heave.values,
                               ds.pitch_deg.values)
@@ -66,7 +66,7 @@ def main(argv=None):
     print(f"  draft (last third, vs the gauges' level) {1000 * d_end:.2f} mm, Archimedes {1000 * eq:.2f} mm")
     print(f"  heave half-range: first third {1000 * amp_first:.2f} mm, last third {1000 * amp_last:.2f} mm")
     print(f"  largest |pitch| {np.abs(pitch).max():.3f} deg; added mass in heave "
-          f"{sim.step.plate.added_mass[0, 0]:.1f} kg/m (plate {sim.step.plate.mass:.1f} kg/m)")
+          f"{sim.step.plates.added_mass[0, 0]:.1f} kg/m (plate {sim.step.plates.bodies[0].mass:.1f} kg/m)")
     ok = finished and abs(d_end - eq) <= 0.001 and amp_last < amp_first
     print(f"plate_at_rest_pass={ok}")
     return 0 if ok else 1

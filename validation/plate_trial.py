@@ -44,10 +44,11 @@ def main(argv=None) -> int:
     shutil.copy(args.checkpoint, args.out / "checkpoints")
     shutil.copy(run / "case.toml", args.out / "case.toml")
     sim = Simulation.resume(args.out, progress=False)
-    step, plate = sim.step, sim.step.plate
-    if plate is None:
+    step, plates = sim.step, sim.step.plates
+    if plates is None:
         print("plate_trial: the run has no plate", file=sys.stderr)
         return 2
+    plate = plates.bodies[0]
     spec = plate.spec
     for name, value in (("added_mass_interval", args.interval), ("added_mass_tolerance", args.tolerance),
                         ("unresolved_mode_damping", args.unresolved_damping)):

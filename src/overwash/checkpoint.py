@@ -74,6 +74,17 @@ def _step_state(step) -> tuple[dict, dict]:
     return arrays, scalars
 
 
+def _plate_states(sim) -> list:
+    """(checkpoint group, object) of each plate's motion state: "plate" for the first (the
+    name of a one-plate case's), "plate_<i>" for the others, and "plate_group" (the stack's
+    added mass) where there are several."""
+    group = sim.step.plates
+    if group is None:
+        return []
+    out = [("plate" if i == 0 else f"plate_{i}", b) for i, b in enumerate(group.bodies)]
+    return out + ([("plate_group", group)] if len(group) > 1 else [])
+
+
 def _write_group(g, arrays: dict) -> None:
     for k, v in arrays.items():
         v = np.asarray(v)
@@ -111,10 +122,10 @@ def save(sim, reason: str = "interval") -> Path:
             g = f.create_group("step")
             _write_group(g, arrays)
             g.attrs.update(scalars)
-            if sim.step.plate is not None:
-                # the plate body's motion state (q, q', q'', added mass, ...) lives outside the step
-                arrays, scalars = _step_state(sim.step.plate)
-                g = f.create_group("plate")
+            for name, obj in _plate_states(sim):
+                # the plates' motion state (q, q', q'', added mass, ...) lives outside the step
+                arrays, scalars = _step_state(obj)
+                g = f.create_group(name)
                 _write_group(g, arrays)
                 g.attrs.update(scalars)
             _write_group(f.create_group("solver"), sim.step.solver.checkpoint_state())
@@ -147,10 +158,11 @@ def read(path: Path) -> dict:
             data[name] = _read_group(f[name])  # reading checks every dataset's checksum
         data["step_scalars"] = {k: (v.item() if isinstance(v, np.generic) else v)
                                 for k, v in f["step"].attrs.items()}
-        if "plate" in f:
-            data["plate"] = _read_group(f["plate"])
-            data["plate_scalars"] = {k: (v.item() if isinstance(v, np.generic) else v)
-                                     for k, v in f["plate"].attrs.items()}
+        for name in f:
+            if name.startswith("plate"):
+                data[name] = _read_group(f[name])
+                data[f"{name}_scalars"] = {k: (v.item() if isinstance(v, np.generic) else v)
+                                           for k, v in f[name].attrs.items()}
     return data
 
 
@@ -182,14 +194,15 @@ def restore(sim, data: dict) -> None:
         _assign(sim.step, k, v)
     for k, v in data["step_scalars"].items():
         setattr(sim.step, k, v)
-    if sim.step.plate is not None:
-        if "plate" not in data:
-            raise CheckpointError("the checkpoint has no plate state, the case has a plate")
-        for k, v in data["plate"].items():
-            _assign(sim.step.plate, k, v)
-        for k, v in data["plate_scalars"].items():
-            setattr(sim.step.plate, k, v)
-        sim.step.plate._stepper = None  # rebuilt from the restored added mass
+    for name, obj in _plate_states(sim):
+        if name not in data:
+            raise CheckpointError(f"the checkpoint has no state for {name}, the case has it "
+                                  "(not the same case)")
+        for k, v in data[name].items():
+            _assign(obj, k, v)
+        for k, v in data[f"{name}_scalars"].items():
+            setattr(obj, k, v)
+        obj._stepper = None  # rebuilt from the restored added mass
     sim.step.solver.restore_state(data["solver"])
     pr = data["probes"]
     sim.probes.time = [float(x) for x in pr["time"]]

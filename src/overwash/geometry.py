@@ -128,8 +128,8 @@ def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
     if pd is not None:
         in_span = (pts[:, 1] >= pd.bottom - 0.5 * dx) & (pts[:, 1] <= pd.top + 0.5 * dx)
         keep &= ~(in_span & (pts[:, 0] < pd.x + 0.5 * dx * (1 - 1e-6)))
-    if case.geometry.plate is not None:
-        keep &= ~_inside_plate(case, pts)
+    for plate in case.geometry.plates:
+        keep &= ~_inside_plate(case, plate, pts)
     pts, lev = pts[keep], lev[keep]
     # Numbered along the water's longer extent first, across it second (a long basin column by
     # column): the pressure matrix's neighbours are then close in index, and the multigrid
@@ -151,25 +151,24 @@ def still_level(case: Case) -> float:
 
 
 def plate_points(case: Case) -> np.ndarray:
+    """The plates' particles, plate after plate (each a contiguous block, in case order)."""
     from .bodies.plate import initial_centre, plate_reference_points
 
-    pl = case.geometry.plate
-    ref = plate_reference_points(pl.length, pl.thickness, case.resolution.dx)
-    c = initial_centre(case, still_level(case))
-    return ref + np.asarray(c)
+    out = [plate_reference_points(pl.length, pl.thickness, case.resolution.dx)
+           + np.asarray(initial_centre(case, still_level(case), pl)) for pl in case.geometry.plates]
+    return np.concatenate(out) if out else np.zeros((0, 2))
 
 
-def _inside_plate(case: Case, pts: np.ndarray) -> np.ndarray:
+def _inside_plate(case: Case, plate, pts: np.ndarray) -> np.ndarray:
     """Lattice sites the plate takes: within dx/2 of its rectangle (the water keeps a half
     spacing from the plate's particles, as from a wall)."""
     from .bodies.plate import initial_centre
 
-    pl = case.geometry.plate
     dx = case.resolution.dx
-    cx, cy = initial_centre(case, still_level(case))
+    cx, cy = initial_centre(case, still_level(case), plate)
     tol = 0.5 * dx * (1 - 1e-6)
-    return ((np.abs(pts[:, 0] - cx) < 0.5 * pl.length + tol)
-            & (np.abs(pts[:, 1] - cy) < 0.5 * pl.thickness + tol))
+    return ((np.abs(pts[:, 0] - cx) < 0.5 * plate.length + tol)
+            & (np.abs(pts[:, 1] - cy) < 0.5 * plate.thickness + tol))
 
 
 def wall_surface(points: np.ndarray, case: Case) -> tuple[np.ndarray, np.ndarray]:
@@ -219,7 +218,7 @@ def build_particles(case: Case) -> Particles:
         # a wall particle under the paddle's sweep would sit inside the moving plate
         d = np.abs(wall[:, 0] - case.geometry.paddle.x)
         wall = wall[~((d < 0.5 * dx) & (wall[:, 1] > case.geometry.paddle.bottom))]
-    plate = plate_points(case) if case.geometry.plate is not None else np.zeros((0, 2))
+    plate = plate_points(case)
     pos = np.concatenate([fluid, wall, paddle, plate])
     kind = np.concatenate([np.full(len(fluid), FLUID), np.full(len(wall), WALL),
                            np.full(len(paddle), PADDLE), np.full(len(plate), PLATE)]).astype(np.int8)

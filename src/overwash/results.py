@@ -147,13 +147,13 @@ def plot_timeseries(run_dir: Path, path: Path, dpi: int = 100) -> Path:
     return path
 
 
-def plot_plate(run_dir: Path, path: Path, dpi: int = 100) -> Path:
-    """The plate's log: heave and pitch, the largest bending stress, and the surface stress
-    along the plate against time."""
+def plot_plate(run_dir: Path, path: Path, dpi: int = 100, log: str = "plate") -> Path:
+    """A plate's log (<log>.nc): heave and pitch, the largest bending stress, and the surface
+    stress along the plate against time."""
     import xarray as xr
 
     plt = _pyplot()
-    with xr.open_dataset(run_dir / "plate.nc") as ds:
+    with xr.open_dataset(run_dir / f"{log}.nc") as ds:
         t, heave, pitch = ds["time"].values, ds["heave"].values, ds["pitch_deg"].values
         s, sig = ds["plate_s"].values, ds["bending_stress"].values
         sig_max, s_max = ds["max_stress"].values, ds["max_stress_s"].values
@@ -161,7 +161,7 @@ def plot_plate(run_dir: Path, path: Path, dpi: int = 100) -> Path:
     axes[0].plot(t, 1e3 * heave, lw=1, label="heave [mm]")
     axes[0].plot(t, pitch, lw=1, label="pitch [deg]")
     axes[0].legend(fontsize=7, loc="upper right")
-    axes[0].set_title(f"{run_dir.name}: plate")
+    axes[0].set_title(f"{run_dir.name}: {log.replace('_', ' ')}")
     axes[1].plot(t, 1e-6 * sig_max, lw=1, color="k")
     axes[1].set_ylabel("largest bending\nstress [MPa]")
     lim = float(np.nanmax(np.abs(sig), initial=0.0)) * 1e-6 or 1.0
@@ -219,15 +219,18 @@ def _frame(ax, bounds):
 
 
 def plot_run(run_dir: Path, dpi: int = 100) -> list[Path]:
-    """figures/timeseries.png, plate.png where the case has a plate, and, for the last snapshot,
-    snapshot_speed.png and _pressure.png."""
+    """figures/timeseries.png, plate.png (plate_<i>.png for several) where the case has
+    plates, and, for the last snapshot, snapshot_speed.png and _pressure.png."""
     run_dir = _require_run(run_dir)
     case = _case(run_dir)
     out = run_dir / "figures"
     out.mkdir(exist_ok=True)
     paths = [plot_timeseries(run_dir, out / "timeseries.png", dpi)]
-    if (run_dir / "plate.nc").is_file():
-        paths.append(plot_plate(run_dir, out / "plate.png", dpi))
+    logs = [f"plate_{i}" for i in range(len(case.geometry.plates))] \
+        if len(case.geometry.plates) > 1 else ["plate"]
+    for log in logs:
+        if (run_dir / f"{log}.nc").is_file():
+            paths.append(plot_plate(run_dir, out / f"{log}.png", dpi, log))
     snaps = _snapshots(run_dir)
     if snaps:
         t, vtu = snaps[-1]

@@ -82,7 +82,11 @@ class Simulation:
         self.step = ISPHStep(case, self.particles, self.paddle)
         self.still_level = still_level(case)
         self.probes = Probes(case, self.still_level)
-        self.plate_log = PlateLog(case, self.step.plate, self.still_level) if self.step.plate else None
+        # one log per plate: plate.nc, or plate_<i>.nc for geometry.plate[i] where there are several
+        bodies = self.step.plates.bodies if self.step.plates is not None else []
+        self.plate_logs = [PlateLog(case, b, self.still_level) for b in bodies]
+        self.plate_log_names = (["plate"] if len(bodies) == 1
+                                else [f"plate_{i}" for i in range(len(bodies))])
         self.guards = Guards(case, self.particles)
         if escape_fraction is not None:
             self.guards.escape_fraction = escape_fraction
@@ -184,7 +188,8 @@ class Simulation:
 
     # -- checkpoint state -------------------------------------------------------------------
     def state_arrays(self) -> dict:
-        extra = {"plate_records": self.plate_log.as_array()} if self.plate_log else {}
+        extra = {f"{name}_records": lg.as_array()
+                 for name, lg in zip(self.plate_log_names, self.plate_logs)}
         return {**extra, "iterations": np.asarray(self._iters, dtype=np.int64),
                 "dts": np.asarray(self._dts, dtype=np.float64),
                 "removed": self.guards.removed, "frozen_pos": self.guards.frozen_pos}
@@ -205,8 +210,8 @@ class Simulation:
         if self._checkpoint_schedule is not None and int(attrs["checkpoint_actuations"]) >= 0:
             self._checkpoint_schedule.actuations = int(attrs["checkpoint_actuations"])
         self.guards.last_check_iteration = int(attrs["last_check_iteration"])
-        if self.plate_log is not None:
-            self.plate_log.restore(arrays["plate_records"])
+        for name, lg in zip(self.plate_log_names, self.plate_logs):
+            lg.restore(arrays[f"{name}_records"])
         self._iters = [int(x) for x in arrays["iterations"]]
         self._dts = [float(x) for x in arrays["dts"]]
         self.guards.removed[:] = arrays["removed"]
@@ -252,8 +257,8 @@ class Simulation:
         st = self.step.stats
         self.probes.sample(self.t, self.particles, self.paddle_x(self.t), active=active,
                            solve=(st.iterations, st.residual))
-        if self.plate_log is not None:
-            self.plate_log.sample(self.t, self.particles)
+        for lg in self.plate_logs:
+            lg.sample(self.t, self.particles)
 
     def write_snapshot(self):
         if self._pvd is None:
@@ -266,11 +271,11 @@ class Simulation:
         fields = {"velocity": p.vel, "pressure": p.pressure, "p_over_p_hyd": p.pressure / hyd,
                   "kind": p.kind.astype(np.int32), "free_surface": p.surface.astype(bool),
                   "div_r": p.div_r, "removed": removed}
-        plate = self.step.plate
-        if plate is not None:  # the surface bending stress at each plate particle's station
-            a, b = self.step.plate_range
+        group = self.step.plates
+        if group is not None:  # the surface bending stress at each plate particle's station
             stress = np.zeros(p.n)
-            stress[a:b] = plate.bending_stress(plate.ref[:, 0])
+            for plate, (a, b) in zip(group.bodies, group.ranges):
+                stress[a:b] = plate.bending_stress(plate.ref[:, 0])
             fields["bending_stress"] = stress
         write_vtu(self.run_dir / "snapshots" / name, p.pos, fields, time=self.t)
         self._pvd.add(self.t, name)
@@ -280,8 +285,8 @@ class Simulation:
         t, eta, pr, px = self.probes.as_arrays()
         its, res = self.probes.solve_arrays()
         c = self.case
-        if self.plate_log is not None:
-            self.plate_log.write(self.run_dir / "plate.nc", self.run_dir / "plate.csv")
+        for name, lg in zip(self.plate_log_names, self.plate_logs):
+            lg.write(self.run_dir / f"{name}.nc", self.run_dir / f"{name}.csv")
         write_timeseries(
             self.run_dir / "timeseries.nc", self.run_dir / "timeseries.csv", t,
             {"eta": (eta, "gauge"), "pressure": (pr, "probe"), "paddle_x": px,

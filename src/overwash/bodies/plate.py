@@ -54,16 +54,17 @@ def plate_reference_points(length: float, thickness: float, dx: float) -> np.nda
     return np.column_stack([S.ravel(), Z.ravel()])
 
 
-def initial_centre(case: Case, still_level: float) -> tuple[float, float]:
+def initial_centre(case: Case, still_level: float, pl=None) -> tuple[float, float]:
     """The plate's starting centre, with its bottom and front end on the fluid lattice.
 
     The water is a lattice of cells of side dx (particles at cell centres); a plate face that
     cut through a cell would leave a gap of up to 2 dx between the water's last row and the
     plate's first (the water there then tests as free surface and the plate loses its
     buoyancy), so the bottom and the front end are moved to the nearest cell boundary: the
-    initial draft is that of the case rounded to a multiple of dx.
+    initial draft is that of the case rounded to a multiple of dx. pl: the plate's table
+    (default the case's first plate).
     """
-    pl = case.geometry.plate
+    pl = case.geometry.plates[0] if pl is None else pl
     dx = case.resolution.dx
     draft = pl.draft if pl.draft is not None else pl.density / case.fluid.density * pl.thickness
     bottom = round((still_level - draft) / dx) * dx
@@ -85,9 +86,36 @@ def unresolved_damping(omega2: np.ndarray, dt: float, zeta_max: float) -> np.nda
     return zeta_max * x2 / (1.0 + x2)
 
 
+def oscillator_stepper(Me: np.ndarray, K: np.ndarray, C: np.ndarray, dt: float, zeta_max: float):
+    """The exact step of M_e q'' + C q' + K q = F (F held over the step), M_e = M + M_a:
+    (T, T^-1, F map, coefficients) of the unit-mass oscillators z = T^-1 q, z'' + c_z z' +
+    lam z = (F map) F, with the unresolved modes' damping (unresolved_damping) added."""
+    L = np.linalg.cholesky(Me)
+    Linv = np.linalg.inv(L)
+    S = Linv @ np.diag(K) @ Linv.T
+    lam, V = np.linalg.eigh(0.5 * (S + S.T))
+    lam = np.maximum(lam, 0.0)
+    # z = V^T L^T q: unit-mass oscillators z'' + c_z z' + lam z = V^T L^-1 F
+    T = Linv.T @ V  # q = T z
+    Tinv = V.T @ L.T
+    Cz = np.diag(V.T @ Linv @ np.diag(C) @ Linv.T @ V).clip(min=0.0)
+    Cz = Cz + 2.0 * unresolved_damping(lam, dt, zeta_max) * np.sqrt(lam)
+    coef = step_coefficients(np.ones(len(K)), Cz, lam, dt)
+    return T, Tinv, V.T @ Linv, coef
+
+
+def symmetric_added_mass(Ma: np.ndarray) -> np.ndarray:
+    """M_a symmetrised, negative eigenvalues dropped: the added mass of bodies in water at
+    rest is symmetric positive semi-definite; a small negative eigenvalue is discretisation
+    noise and would make M + M_a indefinite."""
+    Ma = 0.5 * (Ma + Ma.T)
+    w, V = np.linalg.eigh(Ma)
+    return (V * np.maximum(w, 0.0)) @ V.T
+
+
 class PlateBody:
-    def __init__(self, case: Case, ref: np.ndarray, centre: tuple[float, float]):
-        pl = case.geometry.plate
+    def __init__(self, case: Case, ref: np.ndarray, centre: tuple[float, float], spec=None):
+        pl = case.geometry.plates[0] if spec is None else spec
         self.spec = pl
         self.g = case.fluid.gravity
         self.ref = np.asarray(ref, dtype=float)
@@ -128,6 +156,9 @@ class PlateBody:
         self.centre0 = np.array(centre, dtype=float)
         self.q = np.zeros(self.n_dof)  # displacements from the initial centre, pitch, a_n
         self.qd = np.zeros(self.n_dof)
+        if self.surge:
+            self.qd[self.i_surge] = pl.velocity[0]
+        self.qd[self.i_heave] = pl.velocity[1]
         self.qdd = np.zeros(self.n_dof)  # mean acceleration over the last step
         self.added_mass = np.zeros((self.n_dof, self.n_dof))
         self.last_force = np.zeros(self.n_dof)
@@ -187,29 +218,14 @@ class PlateBody:
 
     # -- dynamics -----------------------------------------------------------------------------
     def set_added_mass(self, Ma: np.ndarray) -> None:
-        Ma = 0.5 * (Ma + Ma.T)
-        # the added mass of a body in water at rest is symmetric positive semi-definite; a
-        # small negative eigenvalue is discretisation noise and would make M + M_a indefinite
-        w, V = np.linalg.eigh(Ma)
-        self.added_mass = (V * np.maximum(w, 0.0)) @ V.T
+        self.added_mass = symmetric_added_mass(Ma)
         self._stepper = None
 
     def _modes_of(self, dt: float):
         if self._stepper is not None and self._stepper[0] == dt:
             return self._stepper[1:]
-        Me = self.M + self.added_mass
-        L = np.linalg.cholesky(Me)
-        Linv = np.linalg.inv(L)
-        S = Linv @ np.diag(self.K) @ Linv.T
-        lam, V = np.linalg.eigh(0.5 * (S + S.T))
-        lam = np.maximum(lam, 0.0)
-        # z = V^T L^T q: unit-mass oscillators z'' + c_z z' + lam z = V^T L^-1 F
-        T = Linv.T @ V  # q = T z
-        Tinv = V.T @ L.T
-        Cz = np.diag(V.T @ Linv @ np.diag(self.C) @ Linv.T @ V).clip(min=0.0)
-        Cz = Cz + 2.0 * unresolved_damping(lam, dt, self.spec.unresolved_mode_damping) * np.sqrt(lam)
-        coef = step_coefficients(np.ones(self.n_dof), Cz, lam, dt)
-        self._stepper = (dt, T, Tinv, V.T @ Linv, coef)
+        self._stepper = (dt,) + oscillator_stepper(self.M + self.added_mass, self.K, self.C, dt,
+                                                   self.spec.unresolved_mode_damping)
         return self._stepper[1:]
 
     def advance(self, force: np.ndarray, qdd_guess: np.ndarray, dt: float) -> None:
@@ -231,7 +247,9 @@ class PlateBody:
     # -- diagnostics --------------------------------------------------------------------------
     def state(self) -> dict[str, float]:
         c = self.centre()
+        v = self.centre_velocity()
         out = {"plate_x": float(c[0]), "plate_y": float(c[1]),
+               "plate_u": float(v[0]), "plate_v": float(v[1]),
                "heave": float(self.q[self.i_heave]),
                "pitch_deg": float(math.degrees(self.q[self.i_pitch]))}
         if self.surge:

@@ -31,7 +31,7 @@ class PlateLog:
         if pd is not None and pd.motion == "sinusoidal":
             bottom = min(p[1] for r in case.geometry.fluid for p in r.polygon)
             lam = wavelength(pd.period, still_level - bottom, case.fluid.gravity)
-            pl = case.geometry.plate
+            pl = plate.spec
             self.period = pd.period
             self.t0 = pd.period * (pl.x0 - 0.5 * pl.length - pd.x) / lam
 
@@ -59,12 +59,14 @@ class PlateLog:
         variables = {name: a[:, 1 + i] for i, name in enumerate(self.names)}
         variables["deflection"] = (a[:, 1 + k:1 + k + N_DEFLECTION], "plate_s")
         variables["bending_stress"] = (a[:, 1 + k + N_DEFLECTION:], "plate_s")
-        units = {"plate_x": "m", "plate_y": "m", "heave": "m", "surge": "m", "pitch_deg": "degree",
+        units = {"plate_x": "m", "plate_y": "m", "plate_u": "m/s", "plate_v": "m/s", "heave": "m", "surge": "m", "pitch_deg": "degree",
                  "force_y": "N/m", "overwash_volume": "m^2", "overwash_max_depth": "m",
                  "wet_fraction": "1", "deflection": "m", "max_stress": "Pa", "max_stress_s": "m",
                  "max_strain": "1", "bending_stress": "Pa"}
         attrs = {n: {"units": units.get(n, "m")} for n in variables}
         attrs["overwash_volume"]["long_name"] = "water on top of the plate per unit width"
+        attrs["plate_u"]["long_name"] = "horizontal velocity of the centre of mass"
+        attrs["plate_v"]["long_name"] = "vertical velocity of the centre of mass"
         attrs["heave"]["long_name"] = "vertical displacement of the centre of mass from its start"
         attrs["deflection"]["long_name"] = "elastic deflection along the plate (modal sum)"
         attrs["bending_stress"]["long_name"] = ("surface bending stress E H w'' along the plate "

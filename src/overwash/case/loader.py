@@ -24,9 +24,14 @@ def _loc(loc: tuple) -> str:
     return out or "case"
 
 
-def _one_line(err: ValidationError) -> str:
+def _one_line(err: ValidationError, data: dict | None = None) -> str:
     e = err.errors()[0]
-    loc = _loc(tuple(p for p in e["loc"] if p not in ("function-after",)))
+    parts = tuple(p for p in e["loc"] if p not in ("function-after",))
+    geometry = (data or {}).get("geometry")
+    if parts[:3] == ("geometry", "plate", 0) and isinstance(geometry, dict) \
+            and isinstance(geometry.get("plate"), dict):
+        parts = parts[:2] + parts[3:]  # one [geometry.plate] table: no index in its name
+    loc = _loc(parts)
     msg = e["msg"].removeprefix("Value error, ")
     if e["type"] == "extra_forbidden":
         msg = "unknown key"
@@ -41,10 +46,23 @@ def _one_line(err: ValidationError) -> str:
 
 
 def _set_dotted(data: dict, dotted: str, value: Any) -> None:
+    """data[a][b]... = value for "a.b...": an integer part indexes an array of tables
+    ("geometry.plate.1.density"); an array of one table takes its keys directly."""
     keys = dotted.split(".")
     d = data
     for k in keys[:-1]:
+        if isinstance(d, list):
+            if k.isdigit() and int(k) < len(d):
+                d = d[int(k)]
+                continue
+            if len(d) != 1:
+                raise CaseError(f"--set {dotted}: {k!r} is not an index of the array of tables")
+            d = d[0]
         d = d.setdefault(k, {})
+    if isinstance(d, list):
+        if len(d) != 1:
+            raise CaseError(f"--set {dotted}: name the table of the array by its index")
+        d = d[0]
     d[keys[-1]] = value
 
 
@@ -75,7 +93,7 @@ def loads_case(text: str, base_dir: Path | None = None, overrides: dict[str, Any
     try:
         case = Case.model_validate(data)
     except ValidationError as exc:
-        raise CaseError(f"{source}: {_one_line(exc)}") from None
+        raise CaseError(f"{source}: {_one_line(exc, data)}") from None
     paddle = case.geometry.paddle
     if paddle is not None and paddle.file is not None:
         path = paddle.file if paddle.file.is_absolute() else (base_dir or Path.cwd()) / paddle.file

@@ -18,7 +18,8 @@ TABLES = [
     ("[geometry.fluid]", schema.FluidRegion, "water regions (array of tables)"),
     ("[geometry.wall]", schema.Wall, "fixed walls (array of tables)"),
     ("geometry.paddle", schema.Paddle, "the piston wave maker"),
-    ("geometry.plate", schema.Plate, "the floating elastic plate (Section 3.2 of the paper)"),
+    ("geometry.plate", schema.Plate, "a floating elastic plate (Section 3.2 of the paper); "
+     "several as [[geometry.plate]]"),
     ("time", schema.Time, "time control"),
     ("solver", schema.Solver, "the ISPH solver"),
     ("output", schema.Output, "probes and snapshots"),

@@ -191,6 +191,15 @@ class Plate(_Strict):
         description="'added_mass': the added-mass matrix from the pressure solve is moved to the "
         "plate's side (stable for light plates); 'explicit': plain force exchange (diverges for light plates)",
     )
+    velocity: Point = Field(
+        (0.0, 0.0),
+        description="initial velocity (u, v) of the plate [m/s]; u needs surge = 'free' or 'spring'",
+    )
+    restitution: Real = Field(
+        0.0, ge=0, le=1,
+        description="normal restitution coefficient of the plate's contacts with other plates and "
+        "the fixed walls (0: the approach stops, 1: elastic; of two plates the smaller counts)",
+    )
     added_mass_interval: Int = Field(10, ge=1, description="most steps between updates of the added-mass matrix")
     added_mass_tolerance: Real = Field(
         0.1, gt=0,
@@ -203,6 +212,8 @@ class Plate(_Strict):
     def _spring(self) -> "Plate":
         if self.surge == "spring" and self.surge_stiffness <= 0:
             raise ValueError("surge = 'spring' needs surge_stiffness > 0")
+        if self.velocity[0] != 0.0 and self.surge == "restrained":
+            raise ValueError("velocity: a horizontal velocity needs surge = 'free' or 'spring'")
         if not self.rigid and self.modes > 0 and self.youngs_modulus <= 0:
             raise ValueError("youngs_modulus must be > 0 for an elastic plate (or set rigid = true)")
         return self
@@ -216,7 +227,24 @@ class Geometry(_Strict):
     fluid: list[FluidRegion] = Field(..., min_length=1, description="water regions")
     wall: list[Wall] = Field(default_factory=list, description="fixed walls")
     paddle: Paddle | None = Field(None, description="piston wave maker")
-    plate: Plate | None = Field(None, description="floating elastic plate")
+    plate: list[Plate] = Field(
+        default_factory=list,
+        description="floating elastic plates: one [geometry.plate] table, or several as "
+        "[[geometry.plate]] (an array of tables)",
+    )
+
+    @field_validator("plate", mode="before")
+    @classmethod
+    def _one_plate_table(cls, v):
+        return [v] if isinstance(v, dict) else v
+
+    @property
+    def plates(self) -> list[Plate]:
+        return self.plate
+
+    def plate_label(self, i: int) -> str:
+        """The case-file name of plate i: geometry.plate, or geometry.plate[i] where there are several."""
+        return "geometry.plate" if len(self.plate) == 1 else f"geometry.plate[{i}]"
 
 
 class Time(_Strict):
@@ -373,14 +401,24 @@ class Case(_Strict):
         for i, xg in enumerate(self.output.gauges):
             if not (xmin <= xg <= xmax):
                 raise ValueError(f"output.gauges[{i}]: x = {xg} is outside the domain [{xmin}, {xmax}]")
-        pl = self.geometry.plate
-        if pl is not None:
-            if not (xmin <= pl.x0 - 0.5 * pl.length and pl.x0 + 0.5 * pl.length <= xmax):
-                raise ValueError(f"geometry.plate: the plate [{pl.x0 - 0.5 * pl.length}, "
-                                 f"{pl.x0 + 0.5 * pl.length}] is outside the domain [{xmin}, {xmax}]")
-            if pl.thickness < self.resolution.dx * (1 - 1e-9):
-                raise ValueError(f"geometry.plate.thickness: {pl.thickness} m is thinner than dx = "
-                                 f"{self.resolution.dx} m (the plate needs at least one particle row)")
+        dx = self.resolution.dx
+        spans = []
+        for i, pl in enumerate(self.geometry.plates):
+            name = self.geometry.plate_label(i)
+            lo, hi = pl.x0 - 0.5 * pl.length, pl.x0 + 0.5 * pl.length
+            if not (xmin <= lo and hi <= xmax):
+                raise ValueError(f"{name}: the plate [{lo}, {hi}] is outside the domain [{xmin}, {xmax}]")
+            if pl.thickness < dx * (1 - 1e-9):
+                raise ValueError(f"{name}.thickness: {pl.thickness} m is thinner than dx = "
+                                 f"{dx} m (the plate needs at least one particle row)")
+            for j, (lo_j, hi_j) in enumerate(spans):
+                # ends are put on the lattice (initial_centre): closer than dx they would touch
+                if lo < hi_j + dx * (1 - 1e-9) and lo_j < hi + dx * (1 - 1e-9):
+                    raise ValueError(f"{name}: the plate [{lo}, {hi}] overlaps plate [{j}] "
+                                     f"[{lo_j}, {hi_j}] or is closer to it than dx")
+            spans.append((lo, hi))
+        if len({pl.coupling for pl in self.geometry.plates}) > 1:
+            raise ValueError("geometry.plate: all plates need the same coupling (they are solved together)")
         for i, (xp, yp) in enumerate(self.output.pressure_probes):
             if not (xmin <= xp <= xmax and ymin <= yp <= ymax):
                 raise ValueError(f"output.pressure_probes[{i}]: ({xp}, {yp}) is outside the domain")

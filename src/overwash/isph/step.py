@@ -23,13 +23,15 @@ from numba import njit, prange
 
 from ..bodies.paddle import PaddleMotion
 from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
+from ..bodies.plate_contact import PlateContact
+from ..bodies.plate_group import PlateGroup
 from ..bodies.plate_coupling import (generalised, interface_factor, plate_pair_forces,
                                      rhs_sensitivity)
 from ..geometry import still_level
 from ..case.schema import Case
 from ..kernels import KERNEL_IDS, SUPPORT, lattice_kernel_sum
 from ..neighbours import CellGrid
-from ..particles import PADDLE, PLATE, Particles
+from ..particles import PADDLE, PLATE, WALL, Particles
 from .corrector import correct, hydrostatic_acceleration, pressure_acceleration, wall_contact
 from .free_surface import DENSITY, DIVERGENCE, surface_pass
 from .ppe import AssemblyBuffers, PressureSolver, assemble, hydrostatic_pressure, surface_pressure
@@ -164,8 +166,8 @@ class ISPHStep:
         self.wave_limit = (None if gw is None else
                            gravity_wave_limit(self.h, case.fluid.gravity, self.water_height, gw))
         self._set_boundaries(0.0, particles.pos, particles.vel)
-        self.plate = None
-        if case.geometry.plate is not None:
+        self.plates = None  # the case's plates, one PlateGroup
+        if case.geometry.plates:
             self._init_plate()
 
     # -- boundaries -------------------------------------------------------------------------
@@ -184,12 +186,19 @@ class ISPHStep:
 
     # -- plate ------------------------------------------------------------------------------
     def _init_plate(self):
-        pl = self.case.geometry.plate
         idx = np.nonzero(self.p.kind == PLATE)[0]
-        self.plate_range = (int(idx[0]), int(idx[-1]) + 1)
-        ref = plate_reference_points(pl.length, pl.thickness, self.p.dx)
-        self.plate = PlateBody(self.case, ref, initial_centre(self.case, still_level(self.case)))
-        n, nf, nd = self.p.n, self.p.n_fluid, self.plate.n_dof
+        start, bodies, ranges = int(idx[0]), [], []
+        for spec in self.case.geometry.plates:  # geometry.plate_points: plate after plate
+            ref = plate_reference_points(spec.length, spec.thickness, self.p.dx)
+            bodies.append(PlateBody(self.case, ref,
+                                    initial_centre(self.case, still_level(self.case), spec), spec))
+            ranges.append((start, start + len(ref)))
+            start += len(ref)
+        self.plates = PlateGroup(bodies, ranges)
+        self.plate_range = self.plates.range
+        self.p.vel[slice(*self.plate_range)] = self.plates.velocities()  # a plate's initial velocity
+        self.plate_contact = PlateContact(self.plates, self.p.pos[self.p.kind == WALL], self.p.dx)
+        n, nf, nd = self.p.n, self.p.n_fluid, self.plates.n_dof
         self._plate_force = np.zeros((len(idx), 2))
         self._plate_B = np.zeros((nf, nd))
         self._plate_P = np.zeros((nf, nd))
@@ -201,7 +210,7 @@ class ISPHStep:
         self.added_mass_change = 0.0
 
     def _plate_speed(self) -> float:
-        if self.plate is None:
+        if self.plates is None:
             return 0.0
         a, b = self.plate_range
         return float(np.sqrt((self.p.vel[a:b] ** 2).sum(axis=1)).max(initial=0.0))
@@ -209,7 +218,7 @@ class ISPHStep:
     def _plate_predict(self, dt):
         """Plate particles to the pressure solve's configuration, with the last acceleration
         as the guess of this step's."""
-        pl, (a, b), p = self.plate, self.plate_range, self.p
+        pl, (a, b), p = self.plates, self.plate_range, self.p
         self._q_mid = pl.q + self.theta * dt * pl.qd
         self._phi = pl.phi(self._q_mid)
         self._qdd_guess = pl.qdd.copy()
@@ -234,12 +243,12 @@ class ISPHStep:
         steps (by a third in ~10 steps as an end dives in), faster than a fixed refresh follows.
         The norm follows the wetted length; single entries (and the elastic columns) change by
         10-20 % a step as particles move past each other, which would trigger every step."""
-        rigid = slice(0, self.plate.i_pitch + 1)
+        rigid = self.plates.rigid_columns
         ref = self._plate_B_norm_ref[rigid]
         return float(np.max(np.abs(norms[rigid] - ref) / np.maximum(ref, 1e-300), initial=0.0))
 
     def _update_added_mass(self, A, nbrs):
-        pl, (a, b), p = self.plate, self.plate_range, self.p
+        pl, (a, b), p = self.plates, self.plate_range, self.p
         nf = p.n_fluid
         Ma = np.zeros((pl.n_dof, pl.n_dof))
         for k in range(pl.n_dof):
@@ -252,8 +261,8 @@ class ISPHStep:
 
     def _plate_solve(self, A, rhs, pres, dt, nbrs, dwr):
         """Advance the plate with the fluid force; return the pressure consistent with it."""
-        pl, (a, b), p = self.plate, self.plate_range, self.p
-        added = pl.spec.coupling == "added_mass"
+        pl, (a, b), p = self.plates, self.plate_range, self.p
+        added = pl.coupling == "added_mass"
         if added:
             rhs_sensitivity(self.pos_star, p.n_fluid, a, b, nbrs.offsets, nbrs.indices, dwr,
                             p.surface, self.rho_star, p.rho0, p.mass, self.h, self._phi,
@@ -262,8 +271,8 @@ class ISPHStep:
             self._plate_steps += 1
             norms = np.sqrt((self._plate_B ** 2).sum(axis=0))
             self.added_mass_change = self._sensitivity_change(norms)
-            if (self._plate_steps >= pl.spec.added_mass_interval
-                    or self.added_mass_change > pl.spec.added_mass_tolerance):
+            if (self._plate_steps >= pl.added_mass_interval
+                    or self.added_mass_change > pl.added_mass_tolerance):
                 self._update_added_mass(A, nbrs)
                 self._plate_B_norm_ref[:] = norms
                 self._plate_steps = 0
@@ -315,7 +324,7 @@ class ISPHStep:
         predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
                 self.g[0], self.g[1], dt, self.theta, self.vel_star, self.pos_star)
         self._set_boundaries(t + self.theta * dt, self.pos_star, self.vel_star, t_vel=t + dt)
-        if self.plate is not None:
+        if self.plates is not None:
             self._plate_predict(dt)
         # Walls show the fluid the intermediate velocity that their mirrored (hydrostatic in the
         # wall frame) pressure will correct back to the wall velocity, so that water at rest on
@@ -359,7 +368,7 @@ class ISPHStep:
         x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf] - hyd)
         pres, info = self.solver.solve(A, b, x0)
         iterations = info.iterations
-        if self.plate is not None:
+        if self.plates is not None:
             pres, extra = self._plate_solve(A, b, pres, dt, nbrs, dwr)
             iterations += extra
         p.pressure[:nf] = pres + hyd
@@ -392,10 +401,11 @@ class ISPHStep:
             p.pos[:nf] += self.shift
             if s.shifting_velocity_correction:
                 p.vel[:nf] += self.shift_dvel
-        if self.plate is not None:
+        if self.plates is not None:
             a, b = self.plate_range
-            p.pos[a:b] = self.plate.positions()
-            p.vel[a:b] = self.plate.velocities()
+            self.plate_contact.resolve(dt)
+            p.pos[a:b] = self.plates.positions()
+            p.vel[a:b] = self.plates.velocities()
         tm["corrector"] = time.perf_counter() - t4
         tm["total"] = time.perf_counter() - t0
         self.stats = StepStats(dt=dt, iterations=iterations, residual=info.residual,

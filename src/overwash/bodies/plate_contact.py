@@ -1,0 +1,128 @@
+"""Contact of plates with one another and with the fixed walls (floor, beach, tank ends).
+
+Plates are rows of particles one dx apart, so two surfaces touch where particles of two
+bodies come within dx of each other. Each such pair k gets a normal impulse lambda_k >= 0
+along n_k = (x_a - x_b)/|x_a - x_b|, applied to particle a and, opposite, to b, so that after
+it the pair no longer approaches faster than the restitution allows:
+
+    v_k' = J_k q'' >= -e min(v_k, 0) + beta max(0, dx - r_k - slop) / dt,  lambda_k (v_k' - target_k) = 0,
+
+with J_k = n_k . Phi_a - n_k . Phi_b (Phi as in plate.py; a wall has no coordinates) and the
+impulses acting through the plates' dry mass matrices: q' += M^-1 J^T lambda. This linear
+complementarity problem is solved by an active set (contact_impulses). The impulses are equal and opposite
+and central (along the line between the two particles), so a collision conserves the plates'
+linear and angular momentum to round-off; e = 1 conserves the kinetic energy of a single-point
+impact, e = 0 (the default) stops the approach. The small bias (beta) pushes apart pairs that
+have come closer than dx, so that a plate resting on the floor does not sink into it step by
+step; contact is frictionless. The fluid is not part of the impulse: it sees the new plate
+velocity in the next pressure solve.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+BIAS = 0.1  # fraction of the overlap beyond the slop removed per step
+SLOP = 0.05  # overlap (fraction of dx) left alone: an impact or a resting contact gets no push
+
+
+def contact_impulses(A: np.ndarray, c: np.ndarray, max_changes: int = 200) -> np.ndarray:
+    """lambda >= 0 with w = A lambda + c >= 0 and lambda_k w_k = 0 (A symmetric PSD), by an
+    active set: the contacts that push are solved together (least squares: where a flat face
+    rests on many pairs, A is singular and the smallest impulses spread evenly), one contact
+    joins or leaves at a time. Projected Gauss-Seidel converged too slowly where two pairs sit
+    a particle row apart across a face (the difference of their impulses turns the plate about
+    a lever of dx/2: A's eigenvalues differ ~10^4-fold)."""
+    n = len(c)
+    lam = np.zeros(n)
+    active = c < 0.0
+    if not active.any():
+        return lam
+    scale = max(float(np.abs(c).max()), 1e-300)
+    for _ in range(max_changes):
+        lam[:] = 0.0
+        idx = np.nonzero(active)[0]
+        lam[idx] = np.linalg.lstsq(A[np.ix_(idx, idx)], -c[idx], rcond=1e-12)[0]
+        if (lam[idx] < 0.0).any():
+            active[idx[np.argmin(lam[idx])]] = False
+            continue
+        w = A @ lam + c
+        w[active] = 0.0
+        k = int(np.argmin(w))
+        if w[k] < -1e-12 * scale:
+            active[k] = True
+            continue
+        return lam
+    return np.maximum(lam, 0.0)
+
+
+class PlateContact:
+    """Contacts of a PlateGroup's plates with each other and with fixed wall particles."""
+
+    def __init__(self, group, wall_pos: np.ndarray, dx: float):
+        self.group = group
+        self.dx = dx
+        self.wall_pos = np.array(wall_pos, dtype=float)  # fixed walls do not move
+        self.wall_tree = cKDTree(self.wall_pos) if len(self.wall_pos) else None
+        a0 = group.range[0]
+        self.body_of = np.concatenate([np.full(e - a, i) for i, (a, e) in enumerate(group.ranges)])
+        self.restitution = np.array([b.spec.restitution for b in group.bodies])
+        inv = []
+        for b in group.bodies:
+            m = np.diag(b.M)
+            inv.append(np.zeros_like(m) if b.spec.fixed else 1.0 / m)
+        self.inv_mass = np.concatenate(inv)
+        self._a0 = a0
+        self.impulses = 0.0  # the sum of the last step's impulses [N s / m]
+        self.pairs = 0
+
+    def _pairs(self, x: np.ndarray):
+        """(a, b, wall): plate particle a against plate particle b (wall False) or wall
+        particle b (wall True), closer than dx."""
+        tree = cKDTree(x)
+        pp = tree.query_pairs(self.dx, output_type="ndarray")
+        pp = pp[self.body_of[pp[:, 0]] != self.body_of[pp[:, 1]]] if len(pp) else pp.reshape(0, 2)
+        if self.wall_tree is not None:
+            pw = tree.sparse_distance_matrix(self.wall_tree, self.dx, output_type="ndarray")
+            pw = np.column_stack([pw["i"], pw["j"]]).astype(np.int64)
+        else:
+            pw = np.zeros((0, 2), dtype=np.int64)
+        a = np.concatenate([pp[:, 0], pw[:, 0]]).astype(np.int64)
+        b = np.concatenate([pp[:, 1], pw[:, 1]]).astype(np.int64)
+        wall = np.concatenate([np.zeros(len(pp), bool), np.ones(len(pw), bool)])
+        return a, b, wall
+
+    def resolve(self, dt: float) -> int:
+        """Apply the contact impulses to the plates' velocities; the number of pairs in contact."""
+        g = self.group
+        x = g.positions()
+        a, b, wall = self._pairs(x)
+        self.pairs, self.impulses = len(a), 0.0
+        if not len(a):
+            return 0
+        xb = np.where(wall[:, None], self.wall_pos[np.where(wall, b, 0)] if len(self.wall_pos)
+                      else 0.0, x[np.where(wall, 0, b)])
+        d = x[a] - xb
+        r = np.sqrt((d ** 2).sum(axis=1))
+        keep = r > 1e-12 * self.dx
+        a, b, wall, d, r = a[keep], b[keep], wall[keep], d[keep], r[keep]
+        n = d / r[:, None]
+        phi = g.phi()
+        J = np.einsum("kd,kmd->km", n, phi[a])
+        J[~wall] -= np.einsum("kd,kmd->km", n[~wall], phi[b[~wall]])
+        qd = g.qd
+        v = J @ qd
+        A = (J * self.inv_mass[None, :]) @ J.T
+        e = self.restitution[self.body_of[a]]
+        e = np.where(wall, e, np.minimum(e, self.restitution[self.body_of[np.where(wall, 0, b)]]))
+        target = (-e * np.minimum(v, 0.0)
+                  + BIAS * np.maximum(0.0, self.dx * (1.0 - SLOP) - r) / dt)
+        lam = contact_impulses(A, v - target)
+        if not lam.any():
+            return len(a)
+        qd_new = qd + self.inv_mass * (J.T @ lam)
+        for body, sl in zip(g.bodies, g.slices):
+            if not body.spec.fixed:
+                body.qd = qd_new[sl].copy()
+        self.impulses = float(lam.sum())
+        return len(a)
