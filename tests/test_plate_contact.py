@@ -83,9 +83,9 @@ def test_stacked_step_of_uncoupled_plates_is_each_plates_own_step():
         assert np.allclose(b.q, ref.q, rtol=1e-10, atol=1e-15)
         assert np.allclose(b.qd, ref.qd, rtol=1e-10, atol=1e-14)
     phi = group.phi()
-    (a0, a1), (b0, b1) = group.ranges
-    assert np.array_equal(phi[a0:a1, group.slices[0]], group.bodies[0].phi())
-    assert not phi[a0:a1, group.slices[1]].any() and not phi[b0:b1, group.slices[0]].any()
+    ma, mb = group.members
+    assert np.array_equal(phi[ma, group.slices[0]], group.bodies[0].phi())
+    assert not phi[ma, group.slices[1]].any() and not phi[mb, group.slices[0]].any()
 
 
 def _touching(e, pitch=0.0, offset=0.0):

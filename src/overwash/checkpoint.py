@@ -188,6 +188,9 @@ def restore(sim, data: dict) -> None:
     if int(a["n"]) != p.n or int(a["n_fluid"]) != p.n_fluid:
         raise CheckpointError(f"checkpoint has {a['n']} particles ({a['n_fluid']} fluid), the "
                               f"case builds {p.n} ({p.n_fluid}): not the same case")
+    splits = data["sim"].get("splits")
+    if sim.step.plates is not None and splits is not None and len(splits):
+        sim.replay_splits(splits)  # the pieces first: the step's arrays below are the stack's
     for k, v in data["particles"].items():
         _assign(p, k, v)
     for k, v in data["step"].items():

@@ -82,11 +82,16 @@ class Simulation:
         self.step = ISPHStep(case, self.particles, self.paddle)
         self.still_level = still_level(case)
         self.probes = Probes(case, self.still_level)
-        # one log per plate: plate.nc, or plate_<i>.nc for geometry.plate[i] where there are several
+        # one log per plate: plate.nc, or plate_<i>.nc for geometry.plate[i] where there are
+        # several or a plate may break (its pieces get the next numbers); the logs of plates
+        # that broke are kept to be written
         bodies = self.step.plates.bodies if self.step.plates is not None else []
         self.plate_logs = [PlateLog(case, b, self.still_level) for b in bodies]
-        self.plate_log_names = (["plate"] if len(bodies) == 1
+        breakable = any(p.fracture_strength is not None for p in case.geometry.plates)
+        self.plate_log_names = (["plate"] if len(bodies) == 1 and not breakable
                                 else [f"plate_{i}" for i in range(len(bodies))])
+        self._broken_logs: list[tuple[str, PlateLog]] = []
+        self._split_rows: list[tuple] = []
         self.guards = Guards(case, self.particles)
         if escape_fraction is not None:
             self.guards.escape_fraction = escape_fraction
@@ -186,10 +191,48 @@ class Simulation:
         fh._overwash_run = True
         log.addHandler(fh)
 
+    # -- plates and their breakup ----------------------------------------------------------
+    def _all_plate_logs(self):
+        return self._broken_logs + list(zip(self.plate_log_names, self.plate_logs))
+
+    def _pieces_logged(self, split) -> None:
+        """Logs for the two pieces of a split (step.splits row): the first piece takes the
+        broken plate's place in the stack, the second goes to its end."""
+        t, i, s_b, s_max, sig, x, y = split
+        i = int(i)
+        bodies = self.step.plates.bodies
+        n = len(self._broken_logs) + len(self.plate_logs)
+        self._broken_logs.append((self.plate_log_names[i], self.plate_logs[i]))
+        parent = self.plate_log_names[i]
+        self.plate_logs[i] = PlateLog(self.case, bodies[i], self.still_level)
+        self.plate_log_names[i] = f"plate_{n}"
+        # the logs mirror the stack as it was after the splits logged so far: this split's
+        # second piece is the next one past them
+        self.plate_logs.append(PlateLog(self.case, bodies[len(self.plate_logs)], self.still_level))
+        self.plate_log_names.append(f"plate_{n + 1}")
+        log.info("t = %.4f s: %s broke at s = %+.4f m (x = %.4f m), bending stress %.4g Pa: "
+                 "pieces %s and %s", t, parent, s_b, x, sig, f"plate_{n}", f"plate_{n + 1}")
+        self._split_rows.append((t, parent, s_b, s_max, sig, x, y, f"plate_{n}", f"plate_{n + 1}"))
+
+    def replay_splits(self, splits: np.ndarray) -> None:
+        """A resumed run: make the checkpoint's splits again (the pieces and their logs; their
+        state comes from the checkpoint)."""
+        for row in np.asarray(splits, dtype=float).reshape(-1, 7):
+            self.step.split_plate(int(row[1]), float(row[2]), float(row[0]))
+            self.step.splits.append(tuple(float(v) for v in row))
+            self._pieces_logged(row)
+
+    def _write_splits(self) -> None:
+        lines = ["time,plate,s,s_max_stress,stress,x,y,piece_1,piece_2"]
+        lines += [f"{t:.9g},{p},{s_b:.9g},{s_m:.9g},{sig:.9g},{x:.9g},{y:.9g},{a},{b}"
+                  for t, p, s_b, s_m, sig, x, y, a, b in self._split_rows]
+        atomic_write_text(self.run_dir / "splits.csv", "\n".join(lines) + "\n")
+
     # -- checkpoint state -------------------------------------------------------------------
     def state_arrays(self) -> dict:
-        extra = {f"{name}_records": lg.as_array()
-                 for name, lg in zip(self.plate_log_names, self.plate_logs)}
+        extra = {f"{name}_records": lg.as_array() for name, lg in self._all_plate_logs()}
+        if self.step.plates is not None:
+            extra["splits"] = np.asarray(self.step.splits, dtype=float).reshape(-1, 7)
         return {**extra, "iterations": np.asarray(self._iters, dtype=np.int64),
                 "dts": np.asarray(self._dts, dtype=np.float64),
                 "removed": self.guards.removed, "frozen_pos": self.guards.frozen_pos}
@@ -210,7 +253,7 @@ class Simulation:
         if self._checkpoint_schedule is not None and int(attrs["checkpoint_actuations"]) >= 0:
             self._checkpoint_schedule.actuations = int(attrs["checkpoint_actuations"])
         self.guards.last_check_iteration = int(attrs["last_check_iteration"])
-        for name, lg in zip(self.plate_log_names, self.plate_logs):
+        for name, lg in self._all_plate_logs():
             lg.restore(arrays[f"{name}_records"])
         self._iters = [int(x) for x in arrays["iterations"]]
         self._dts = [float(x) for x in arrays["dts"]]
@@ -274,8 +317,8 @@ class Simulation:
         group = self.step.plates
         if group is not None:  # the surface bending stress at each plate particle's station
             stress = np.zeros(p.n)
-            for plate, (a, b) in zip(group.bodies, group.ranges):
-                stress[a:b] = plate.bending_stress(plate.ref[:, 0])
+            for plate, m in zip(group.bodies, group.members):
+                stress[m] = plate.bending_stress(plate.ref[:, 0])
             fields["bending_stress"] = stress
         write_vtu(self.run_dir / "snapshots" / name, p.pos, fields, time=self.t)
         self._pvd.add(self.t, name)
@@ -285,8 +328,11 @@ class Simulation:
         t, eta, pr, px = self.probes.as_arrays()
         its, res = self.probes.solve_arrays()
         c = self.case
-        for name, lg in zip(self.plate_log_names, self.plate_logs):
+        for name, lg in self._all_plate_logs():
             lg.write(self.run_dir / f"{name}.nc", self.run_dir / f"{name}.csv")
+        if self.step.plates is not None and any(p.fracture_strength is not None
+                                                for p in self.case.geometry.plates):
+            self._write_splits()
         write_timeseries(
             self.run_dir / "timeseries.nc", self.run_dir / "timeseries.csv", t,
             {"eta": (eta, "gauge"), "pressure": (pr, "probe"), "paddle_x": px,
@@ -370,6 +416,8 @@ class Simulation:
                                      f"checkpoint)", EXIT_INTERNAL) from exc
                 self.t += dt
                 self.iteration += 1
+                while self.step.plates is not None and len(self._split_rows) < len(self.step.splits):
+                    self._pieces_logged(self.step.splits[len(self._split_rows)])
                 self._iters.append(stats.iterations)
                 self._dts.append(dt)
                 self.guards.freeze()

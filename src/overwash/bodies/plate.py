@@ -162,6 +162,7 @@ class PlateBody:
         self.qdd = np.zeros(self.n_dof)  # mean acceleration over the last step
         self.added_mass = np.zeros((self.n_dof, self.n_dof))
         self.last_force = np.zeros(self.n_dof)
+        self.born = -math.inf  # when a split made this plate (breakup)
         self._stepper = None
 
     # -- kinematics ---------------------------------------------------------------------------

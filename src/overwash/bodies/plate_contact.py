@@ -65,7 +65,9 @@ class PlateContact:
         self.wall_pos = np.array(wall_pos, dtype=float)  # fixed walls do not move
         self.wall_tree = cKDTree(self.wall_pos) if len(self.wall_pos) else None
         a0 = group.range[0]
-        self.body_of = np.concatenate([np.full(e - a, i) for i, (a, e) in enumerate(group.ranges)])
+        self.body_of = np.empty(group.range[1] - a0, dtype=np.int64)
+        for i, m in enumerate(group.members):
+            self.body_of[m - a0] = i
         self.restitution = np.array([b.spec.restitution for b in group.bodies])
         inv = []
         for b in group.bodies:

@@ -16,10 +16,14 @@ from .plate import PlateBody, oscillator_stepper, symmetric_added_mass
 
 
 class PlateGroup:
-    def __init__(self, bodies: list[PlateBody], ranges: list[tuple[int, int]]):
+    def __init__(self, bodies: list[PlateBody], members: list):
+        """members: each plate's particle indices, an array or a (start, stop) range; together
+        they fill the plate block self.range."""
         self.bodies = bodies
-        self.ranges = ranges  # particle index range of each plate (contiguous, in order)
-        self.range = (ranges[0][0], ranges[-1][1])
+        self.members = [np.arange(*m) if isinstance(m, tuple) else np.asarray(m, dtype=np.int64)
+                        for m in members]
+        lo = min(int(m.min()) for m in self.members)
+        self.range = (lo, lo + sum(len(m) for m in self.members))
         self._one = len(bodies) == 1
         self.offsets = np.cumsum([0] + [b.n_dof for b in bodies])
         self.n_dof = int(self.offsets[-1])
@@ -66,26 +70,42 @@ class PlateGroup:
             return self.bodies[0].phi(q)
         a0 = self.range[0]
         out = np.zeros((self.range[1] - a0, self.n_dof, 2))
-        for b, (a, e), sl, qi in zip(self.bodies, self.ranges, self.slices, self._parts(q)):
-            out[a - a0:e - a0, sl] = b.phi(qi)
+        for b, m, sl, qi in zip(self.bodies, self.members, self.slices, self._parts(q)):
+            out[m - a0, sl] = b.phi(qi)
+        return out
+
+    def _gather(self, parts) -> np.ndarray:
+        a0 = self.range[0]
+        out = np.empty((self.range[1] - a0, 2))
+        for m, part in zip(self.members, parts):
+            out[m - a0] = part
         return out
 
     def positions(self, q=None) -> np.ndarray:
         if self._one:
             return self.bodies[0].positions(q)
-        return np.concatenate([b.positions(qi) for b, qi in zip(self.bodies, self._parts(q))])
+        return self._gather([b.positions(qi) for b, qi in zip(self.bodies, self._parts(q))])
 
     def velocities(self, q=None, qd=None) -> np.ndarray:
         if self._one:
             return self.bodies[0].velocities(q, qd)
-        return np.concatenate([b.velocities(qi, vi) for b, qi, vi in
-                               zip(self.bodies, self._parts(q), self._parts(qd))])
+        return self._gather([b.velocities(qi, vi) for b, qi, vi in
+                             zip(self.bodies, self._parts(q), self._parts(qd))])
 
     def accelerations(self, qdd, q=None, qd=None) -> np.ndarray:
         if self._one:
             return self.bodies[0].accelerations(qdd, q, qd)
-        return np.concatenate([b.accelerations(ai, qi, vi) for b, ai, qi, vi in
-                               zip(self.bodies, self._parts(qdd), self._parts(q), self._parts(qd))])
+        return self._gather([b.accelerations(ai, qi, vi) for b, ai, qi, vi in
+                             zip(self.bodies, self._parts(qdd), self._parts(q), self._parts(qd))])
+
+    def split(self, i: int, pieces) -> "PlateGroup":
+        """The group with plate i replaced by pieces [(body, mask over its particles), ...]:
+        the first takes its place, the others go to the end."""
+        (first, mask0), rest = pieces[0], pieces[1:]
+        m = self.members[i]
+        bodies = self.bodies[:i] + [first] + self.bodies[i + 1:] + [b for b, _ in rest]
+        members = self.members[:i] + [m[mask0]] + self.members[i + 1:] + [m[mk] for _, mk in rest]
+        return PlateGroup(bodies, members)
 
     # -- dynamics -----------------------------------------------------------------------------
     @property

@@ -195,6 +195,16 @@ class Plate(_Strict):
         (0.0, 0.0),
         description="initial velocity (u, v) of the plate [m/s]; u needs surge = 'free' or 'spring'",
     )
+    fracture_strength: Real | None = Field(
+        None, gt=0,
+        description="flexural strength [Pa]: where the surface bending stress |sigma| exceeds it "
+        "the plate splits there into two plates (off by default; sea ice: about 0.3-0.7 MPa)",
+    )
+    min_piece_length: Real | None = Field(
+        None, gt=0,
+        description="shortest piece a split may leave [m] (default 5 dx): a split nearer an end "
+        "is not made",
+    )
     restitution: Real = Field(
         0.0, ge=0, le=1,
         description="normal restitution coefficient of the plate's contacts with other plates and "
@@ -214,6 +224,8 @@ class Plate(_Strict):
             raise ValueError("surge = 'spring' needs surge_stiffness > 0")
         if self.velocity[0] != 0.0 and self.surge == "restrained":
             raise ValueError("velocity: a horizontal velocity needs surge = 'free' or 'spring'")
+        if self.fracture_strength is not None and (self.rigid or self.modes == 0):
+            raise ValueError("fracture_strength: a rigid plate has no bending stress; give it modes")
         if not self.rigid and self.modes > 0 and self.youngs_modulus <= 0:
             raise ValueError("youngs_modulus must be > 0 for an elastic plate (or set rigid = true)")
         return self

@@ -24,6 +24,7 @@ from numba import njit, prange
 from ..bodies.paddle import PaddleMotion
 from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
 from ..bodies.plate_contact import PlateContact
+from ..bodies.plate_fracture import min_piece_length, settle_time, split_body, split_station
 from ..bodies.plate_group import PlateGroup
 from ..bodies.plate_coupling import (generalised, interface_factor, plate_pair_forces,
                                      rhs_sensitivity)
@@ -197,17 +198,54 @@ class ISPHStep:
         self.plates = PlateGroup(bodies, ranges)
         self.plate_range = self.plates.range
         self.p.vel[slice(*self.plate_range)] = self.plates.velocities()  # a plate's initial velocity
-        self.plate_contact = PlateContact(self.plates, self.p.pos[self.p.kind == WALL], self.p.dx)
-        n, nf, nd = self.p.n, self.p.n_fluid, self.plates.n_dof
         self._plate_force = np.zeros((len(idx), 2))
-        self._plate_B = np.zeros((nf, nd))
-        self._plate_P = np.zeros((nf, nd))
-        self._lin_pressure = np.zeros(n)
-        self._lin_acc = np.zeros((n, 2))
-        self._plate_B_norm_ref = np.zeros(nd)  # column norms of B when M_a was last computed
-        self._plate_steps = 0  # since M_a was last computed
+        self._lin_pressure = np.zeros(self.p.n)
+        self._lin_acc = np.zeros((self.p.n, 2))
+        self._set_plate_group(self.plates)
         self.added_mass_updates = 0
         self.added_mass_change = 0.0
+        # the splits so far, (t, plate, station, where |sigma| was largest, sigma, x, y) each;
+        # a resumed run replays them
+        self.splits: list[tuple] = []
+
+    def _set_plate_group(self, group):
+        nf, nd = self.p.n_fluid, group.n_dof
+        self.plates = group
+        self.plate_contact = PlateContact(group, self.p.pos[self.p.kind == WALL], self.p.dx)
+        self._plate_B = np.zeros((nf, nd))
+        self._plate_P = np.zeros((nf, nd))
+        self._plate_B_norm_ref = np.zeros(nd)  # column norms of B when M_a was last computed
+        self._plate_steps = 0  # since M_a was last computed
+
+    def split_plate(self, i: int, s_b: float, t: float) -> None:
+        """Plate i split at station s_b at time t into two plates (bodies/plate_fracture.py);
+        the added mass of the new stack is computed on the next step."""
+        body = self.plates.bodies[i]
+        pieces = split_body(self.case, body, s_b, min_piece_length(body.spec, self.p.dx))
+        for piece, _ in pieces:
+            piece.born = t
+        self._set_plate_group(self.plates.split(i, pieces))
+        self._plate_steps = 10 ** 9  # due: the pieces have no added mass yet
+
+    def _fracture(self, t: float) -> None:
+        """Each plate whose stress exceeds its strength splits where |sigma| is largest; a
+        piece's stress is checked once it has settled (settle_time)."""
+        for i in range(len(self.plates.bodies)):  # the pieces go to the end, past this range
+            body = self.plates.bodies[i]
+            strength = body.spec.fracture_strength
+            if strength is None or t < body.born + settle_time(body):
+                continue
+            sig, s = body.largest_stress()
+            if abs(sig) <= strength:
+                continue
+            s_b = split_station(body, s, min_piece_length(body.spec, self.p.dx))
+            if s_b is None:
+                continue
+            th = body.q[body.i_pitch]
+            c = body.centre()
+            x, y = c[0] + math.cos(th) * s_b, c[1] + math.sin(th) * s_b
+            self.splits.append((t, i, s_b, s, sig, x, y))
+            self.split_plate(i, s_b, t)
 
     def _plate_speed(self) -> float:
         if self.plates is None:
@@ -404,6 +442,7 @@ class ISPHStep:
         if self.plates is not None:
             a, b = self.plate_range
             self.plate_contact.resolve(dt)
+            self._fracture(t + dt)
             p.pos[a:b] = self.plates.positions()
             p.vel[a:b] = self.plates.velocities()
         tm["corrector"] = time.perf_counter() - t4
