@@ -144,3 +144,25 @@ def test_wave_theory_t12_reports_no_steady_wave():
     text = format_theory(th)
     assert "2.232" in text and "0.1909" in text
     assert "breaking limit" in text
+
+
+def test_flexural_gravity_wavenumber_limits_and_deep_water_root():
+    import math
+
+    import numpy as np
+
+    from overwash.theory import flexural_gravity_wavenumber, wavenumber
+
+    # no stiffness, no mass: open water
+    assert flexural_gravity_wavenumber(1.0, 0.5, 0.0, 0.02, 1e-12) == pytest.approx(
+        wavenumber(1.0, 0.5), rel=1e-12)
+    # deep water, massless plate: w^2 = g k + D k^5 / rho, the positive real root of a quintic
+    E, h, T = 1e8, 0.02, 0.8
+    D, w2 = E * h**3 / 12, (2 * math.pi / T) ** 2
+    roots = np.roots([D / 1000.0, 0, 0, 0, 9.81, -w2])
+    k_ref = float(max(r.real for r in roots if abs(r.imag) < 1e-9 and r.real > 0))
+    assert flexural_gravity_wavenumber(T, 50.0, E, h, 1e-12) == pytest.approx(k_ref, rel=1e-10)
+    # a stiffer plate makes longer waves; the plate's mass shorter ones
+    k25, k100 = (flexural_gravity_wavenumber(1.0, 0.5, E, 0.02, 500.0) for E in (25e6, 100e6))
+    assert k100 < k25 < wavenumber(1.0, 0.5)
+    assert flexural_gravity_wavenumber(1.0, 0.5, 25e6, 0.02, 900.0) > k25

@@ -123,6 +123,32 @@ def wavelength(period: float, depth: float, g: float = 9.81) -> float:
     return 2.0 * math.pi / wavenumber(period, depth, g)
 
 
+def flexural_gravity_wavenumber(period: float, depth: float, youngs_modulus: float,
+                                thickness: float, plate_density: float,
+                                density: float = 1000.0, g: float = 9.81) -> float:
+    """Wavenumber of flexural-gravity waves under a thin elastic plate on water of depth d:
+
+        ω² = (g k + D k⁵/ρ) tanh(k d) / (1 + (ρ_p h/ρ) k tanh(k d)),  D = E h³/12,
+
+    h = 2H the thickness (Euler–Bernoulli plate, linear potential flow; the plate's inertia in
+    the denominator). The right-hand side grows monotonically with k, so the root is bracketed
+    between 0 and the open-water wavenumber (the plate stiffens the surface: longer waves).
+    """
+    _check_positive(period=period, depth=depth, thickness=thickness, g=g)
+    omega2 = (2.0 * math.pi / period) ** 2
+    D = youngs_modulus * thickness**3 / 12.0
+    m = plate_density * thickness / density
+
+    def f(k: float) -> float:
+        t = math.tanh(k * depth)
+        return (g * k + D * k**5 / density) * t / (1.0 + m * k * t) - omega2
+
+    hi = wavenumber(period, depth, g) * (1.0 + m * wavenumber(period, depth, g)) + 1.0
+    while f(hi) < 0.0:
+        hi *= 2.0
+    return brentq(f, 1e-12, hi, xtol=1e-300, rtol=4.0 * 2.0**-52, maxiter=500)
+
+
 def dispersion_residual(period: float, depth: float, k: float, g: float = 9.81) -> float:
     """Relative residual (ω² − g k tanh(k d)) / ω² of the dispersion relation."""
     omega2 = (2.0 * math.pi / period) ** 2
