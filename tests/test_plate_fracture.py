@@ -50,6 +50,10 @@ def test_a_plate_breaks_where_and_when_its_stress_first_exceeds_the_strength(tmp
             assert ds.time.values[0] == pytest.approx(t_s) and ds.time.values[-1] == pytest.approx(0.3)
     assert sum(b.mass for b in sim.step.plates.bodies) == pytest.approx(parent_mass, rel=1e-14)
     assert len(sim.step.plates.bodies) == 1 + (len(rows) - 1)  # two pieces a split
+    from overwash.results import plot_run
+
+    names = {p.name for p in plot_run(run)}
+    assert {"breakup.png", "plate_0.png", "plate_1.png", "plate_2.png"} <= names
     # resumed from the checkpoint at t = 0.1 s, after the split: the same run, bit for bit
     again = tmp_path / "again"
     (again / "checkpoints").mkdir(parents=True)

@@ -177,6 +177,59 @@ def plot_plate(run_dir: Path, path: Path, dpi: int = 100, log: str = "plate") ->
     return path
 
 
+def _plate_logs(run_dir: Path) -> list[str]:
+    """The plate logs of a run: plate, or plate_0, plate_1, ... (several plates, or pieces)."""
+    if (run_dir / "plate.nc").is_file():
+        return ["plate"]
+    return sorted((f.stem for f in run_dir.glob("plate_*.nc")), key=lambda n: int(n.split("_")[1]))
+
+
+def plot_breakup(run_dir: Path, path: Path, dpi: int = 100) -> Path:
+    """Every plate and piece of a run in one figure: the surface bending stress along the tank
+    (x) against time, the splits marked; below it each one's largest |stress| and the
+    strength."""
+    import xarray as xr
+
+    plt = _pyplot()
+    case = _case(run_dir)
+    strengths = [p.fracture_strength for p in case.geometry.plates if p.fracture_strength]
+    fig, axes = plt.subplots(2, 1, figsize=TIMESERIES_SIZE, height_ratios=[3, 1], sharex=False)
+    lim = 1e-6 * max(strengths) if strengths else None
+    mesh = None
+    for name in _plate_logs(run_dir):
+        with xr.open_dataset(run_dir / f"{name}.nc") as ds:
+            t, s = ds["time"].values, ds["plate_s"].values
+            x = ds["plate_x"].values[:, None] + s[None, :] * np.cos(np.radians(ds["pitch_deg"].values))[:, None]
+            sig = 1e-6 * ds["bending_stress"].values
+            if lim is None:
+                lim = float(np.nanmax(np.abs(sig), initial=0.0)) or 1.0
+            if len(t) > 1:
+                mesh = axes[0].pcolormesh(x, np.repeat(t[:, None], len(s), axis=1), sig,
+                                          cmap="RdBu_r", vmin=-lim, vmax=lim, shading="gouraud",
+                                          rasterized=True)
+            axes[1].plot(t, 1e-6 * np.abs(ds["max_stress"].values), lw=1, label=name)
+    if (run_dir / "splits.csv").is_file():
+        rows = [r.split(",") for r in (run_dir / "splits.csv").read_text().splitlines()[1:] if r]
+        if rows:
+            axes[0].plot([float(r[5]) for r in rows], [float(r[0]) for r in rows], "kx", ms=7,
+                         label="split")
+            axes[0].legend(fontsize=7, loc="upper right")
+    if mesh is not None:
+        fig.colorbar(mesh, ax=axes[0], label="stress, bottom face [MPa]")
+    axes[0].set_xlabel("x [m]")
+    axes[0].set_ylabel("t [s]")
+    axes[0].set_title(f"{run_dir.name}: bending stress of the plates and their pieces")
+    for st in strengths:
+        axes[1].axhline(1e-6 * st, color="k", ls="--", lw=1)
+    axes[1].set_xlabel("t [s]")
+    axes[1].set_ylabel("largest |stress|\n[MPa]")
+    if len(axes[1].lines) <= 8:
+        axes[1].legend(fontsize=6, loc="upper left", ncol=4)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def _fluid_snapshot(vtu: Path):
     from .io.vtk import read_vtu
 
@@ -219,18 +272,18 @@ def _frame(ax, bounds):
 
 
 def plot_run(run_dir: Path, dpi: int = 100) -> list[Path]:
-    """figures/timeseries.png, plate.png (plate_<i>.png for several) where the case has
-    plates, and, for the last snapshot, snapshot_speed.png and _pressure.png."""
+    """figures/timeseries.png, plate.png (plate_<i>.png for several, or pieces) where the
+    case has plates, breakup.png where plates can break, and, for the last snapshot,
+    snapshot_speed.png and _pressure.png."""
     run_dir = _require_run(run_dir)
     case = _case(run_dir)
     out = run_dir / "figures"
     out.mkdir(exist_ok=True)
     paths = [plot_timeseries(run_dir, out / "timeseries.png", dpi)]
-    logs = [f"plate_{i}" for i in range(len(case.geometry.plates))] \
-        if len(case.geometry.plates) > 1 else ["plate"]
-    for log in logs:
-        if (run_dir / f"{log}.nc").is_file():
-            paths.append(plot_plate(run_dir, out / f"{log}.png", dpi, log))
+    for log in _plate_logs(run_dir):
+        paths.append(plot_plate(run_dir, out / f"{log}.png", dpi, log))
+    if (run_dir / "splits.csv").is_file():
+        paths.append(plot_breakup(run_dir, out / "breakup.png", dpi))
     snaps = _snapshots(run_dir)
     if snaps:
         t, vtu = snaps[-1]
