@@ -73,6 +73,16 @@ def test_split_station_and_pieces():
     body = PlateBody(case, plate_reference_points(1.0, 0.02, 0.01), (1.0, 0.29), spec)
     assert split_station(body, 0.1234, 0.05) == pytest.approx(0.12)
     assert split_station(body, 0.47, 0.05) is None  # a 3 cm piece: too short
+    # where the nearest column boundary is the shortest piece allowed, up to round-off
+    # (-0.5 + 0.4 vs -0.1), station and split agree: the split is made or not, never refused
+    s_b = split_station(body, -0.1, 0.4)
+    if s_b is not None:
+        split_body(case, body, s_b, 0.4)
+    short = PlateBody(case, plate_reference_points(0.28, 0.02, 0.02), (1.0, 0.29),
+                      spec.model_copy(update={"length": 0.28}))
+    s_b = split_station(short, -0.04, 0.1)
+    if s_b is not None:
+        split_body(case, short, s_b, 0.1)
     body.q[body.i_modes] = [2e-3, -1e-3, 5e-4, 0, 0, 0]
     pieces = split_body(case, body, 0.12, 0.05)
     (a, ma), (b, mb) = pieces

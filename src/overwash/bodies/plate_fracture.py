@@ -45,7 +45,8 @@ def split_station(body: PlateBody, s: float, min_length: float) -> float | None:
     pitch = body.length / len(cols)
     k = round((s + 0.5 * body.length) / pitch)
     s_b = -0.5 * body.length + k * pitch
-    if not (-0.5 * body.length + min_length - 1e-12 <= s_b <= 0.5 * body.length - min_length + 1e-12):
+    half = 0.5 * body.length
+    if not (-half + min_length <= s_b <= half - min_length):  # as split_state tests it
         return None
     return s_b
 
