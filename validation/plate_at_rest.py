@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main(argv=None):
     from overwash.case import load_case
-    from overwash.guards import RunStopped
+    from overwash.validate import run_keeping_output
     from overwash.simulation import Simulation
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -43,12 +43,7 @@ def main(argv=None):
         ov["geometry.plate.coupling"] = a.coupling
     case = load_case(ROOT / "cases" / "plate_at_rest.toml", overrides=ov)
     sim = Simulation(case, a.out, progress=False)
-    finished, why = True, ""
-    try:
-        sim.run()
-    except RunStopped as exc:
-        finished, why = False, str(exc)
-        sim.write_timeseries()
+    finished, why = run_keeping_output(sim)
     pl = case.geometry.plates[0]
     with xr.open_dataset(a.out / "plate.nc") as ds, xr.open_dataset(a.out / "timeseries.nc") as ts:
         t, y, heave, pitch = (ds.time.values, ds.plate_y.values, ds.heave.values,

@@ -48,7 +48,7 @@ velocity = [-{u}, 0.0]
 def main(argv=None) -> int:
     from overwash.bodies.plate_split import rigid_momentum
     from overwash.case import loads_case
-    from overwash.guards import RunStopped
+    from overwash.validate import run_keeping_output
     from overwash.simulation import Simulation
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -78,12 +78,7 @@ def main(argv=None) -> int:
         return n
 
     contact.resolve = checked
-    finished, why = True, ""
-    try:
-        sim.run()
-    except RunStopped as exc:
-        finished, why = False, str(exc)
-        sim.write_timeseries()
+    finished, why = run_keeping_output(sim)
     logs = [xr.open_dataset(a.out / f"plate_{i}.nc").load() for i in range(2)]
     with xr.open_dataset(a.out / "timeseries.nc") as ts:
         level = sim.still_level + np.nanmean(ts.eta.values, axis=1)

@@ -76,6 +76,19 @@ class Check:
     passed: bool
 
 
+def run_keeping_output(sim) -> tuple[bool, str]:
+    """Run a validation's simulation to its end: (True, "") or, where a guard stopped it,
+    (False, why) with its time series written, so that the script can still measure them."""
+    from .guards import RunStopped
+
+    try:
+        sim.run()
+    except RunStopped as exc:
+        sim.write_timeseries()
+        return False, str(exc)
+    return True, ""
+
+
 def case_path(name: str) -> Path:
     """A validation case shipped with the package (identical to cases/<name>.toml)."""
     return Path(str(files("overwash") / "data" / f"{name}.toml"))
