@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 from overwash.bodies.plate import PlateBody, plate_reference_points
-from overwash.bodies.plate_contact import BIAS, SLOP, PlateContact
+from overwash.bodies.plate_contact import SLOP, PlateContact
 from overwash.bodies.plate_group import PlateGroup
 from overwash.bodies.plate_split import rigid_momentum
 from overwash.case import CaseError, loads_case
@@ -88,12 +88,12 @@ def test_stacked_step_of_uncoupled_plates_is_each_plates_own_step():
     assert not phi[ma, group.slices[1]].any() and not phi[mb, group.slices[0]].any()
 
 
-def _touching(e, pitch=0.0, offset=0.0):
+def _touching(e, pitch=0.0, offset=0.0, apart=0.97):
     """Plate 0 (1 m, 10 kg/m) and plate 1 (0.6 m, 9.6 kg/m) end to end, closing, their end
-    particles 0.97 dx apart (within the slop: no push apart on top of the restitution)."""
+    particles `apart` dx apart (0.97: within the slop, so that nothing is moved)."""
     case = _case(f'surge = "free"\nrestitution = {e}', f'surge = "free"\nrestitution = {e}')
     # end particles sit dx/2 inside the ends
-    group = _group(case, [(0.5, 0.29), (1.0 + 0.3 - 0.03 * DX, 0.29 + offset)])
+    group = _group(case, [(0.5, 0.29), (1.0 + 0.3 - (1 - apart) * DX, 0.29 + offset)])
     b0, b1 = group.bodies
     b0.qd[b0.i_surge], b1.qd[b1.i_surge] = 0.3, -0.2
     b0.qd[b0.i_heave] = 0.05
@@ -143,6 +143,23 @@ def test_off_centre_collision_conserves_angular_momentum():
     assert ke(g3) <= k0 * (1 + 1e-12)
 
 
+def test_an_overlap_is_projected_apart_keeping_centre_of_mass_and_velocities():
+    group, contact = _touching(0.0, apart=0.7)
+    mass = np.array([b.mass for b in group.bodies])
+    centre = lambda: (mass[:, None] * np.array([b.centre() for b in group.bodies])).sum(0)
+    c0 = centre()
+    contact.resolve(1e-3)
+    qd = group.qd.copy()
+    assert contact.projected == pytest.approx((1 - SLOP - 0.7) * DX, rel=1e-9)
+    assert np.allclose(centre(), c0, rtol=0, atol=ROUND_OFF)
+    x = group.positions()
+    a, b = group.members
+    r = np.sqrt(((x[a][:, None] - x[b][None]) ** 2).sum(-1)).min()
+    assert r == pytest.approx((1 - SLOP) * DX, rel=1e-9)
+    contact.resolve(1e-3)  # nothing left to do
+    assert np.array_equal(group.qd, qd) and contact.projected == 0.0
+
+
 def test_a_plate_falling_on_the_floor_stops_there():
     case = loads_case(TANK.format(end=1.0, plate="rigid = true", time=""))
     spec = case.geometry.plates[0]
@@ -153,12 +170,16 @@ def test_a_plate_falling_on_the_floor_stops_there():
     group = PlateGroup([body], [(0, len(ref))])
     body.qd[body.i_heave] = -0.5
     contact = PlateContact(group, floor, DX)
+    y0 = body.q[body.i_heave]
     assert contact.resolve(1e-3) > 0
-    # stopped (e = 0), and pushed out of the overlap beyond the slop at BIAS of it a step
-    push = BIAS * (1 - SLOP - 0.8) * DX / 1e-3
-    assert body.qd[body.i_heave] == pytest.approx(push, rel=1e-9)
+    # stopped (e = 0), with no velocity to push it out: its position is moved out of the
+    # overlap beyond the slop instead, to dx (1 - slop) from the floor
+    assert abs(body.qd[body.i_heave]) < 1e-12
     assert abs(body.qd[body.i_pitch]) < 1e-9
-    body.q[body.i_heave] += 0.18 * DX  # 0.98 dx apart: within the slop
+    assert body.q[body.i_heave] - y0 == pytest.approx((1 - SLOP - 0.8) * DX, rel=1e-9)
+    assert abs(body.q[body.i_pitch]) < 1e-12
+    assert contact.projected == pytest.approx((1 - SLOP - 0.8) * DX, rel=1e-9)
+    body.q[body.i_heave] += 0.03 * DX  # 0.98 dx apart: within the slop
     body.qd[body.i_heave] = 0.1  # leaving: no impulse
     contact.resolve(1e-3)
     assert body.qd[body.i_heave] == 0.1

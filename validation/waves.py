@@ -12,8 +12,10 @@ measured height (raschii), and the paper's figures, draws the free surface at t 
 coloured by u, v and P/P_hyd (Figs. 2-3), and ends with `small_amplitude_max_rel_error=<x>`:
 the largest relative error in lambda and A of the two S = 0.01 m cases against linear theory
 for the case's fluid (the transfer function of Eq. 5 with the laminar viscous decay of the
-case's nu between paddle and gauges); the line before gives the same against the inviscid
-transfer function.
+case's nu between paddle and gauges); the lines before give the same against the inviscid
+transfer function, and with the first-harmonic amplitude A_1st in place of A (linear theory
+gives the first-order wave; A also carries the second harmonic, and a piston makes a free one
+besides the bound one, which beats along the tank: docs/validation.md).
 
     python validation/waves.py --dx 0.01              # the full check (the paper's nu = 1e-3)
     python validation/waves.py --dx 0.01 --viscosity 1e-6 --cases wave_T1.5_small wave_T1.2_small
@@ -149,7 +151,8 @@ def main(argv=None):
     print(f"dx = {rows[0]['dx'] if rows else a.dx} m; gauges at x = {GAUGES} m; lambda_phase from the gauges, lambda_3.5T from "
           "the profile at t = 3.5 T")
     hdr = ("case", "lam_phase", "lam_3.5T", "lam_lin", "lam_NL(H)", "lam_paper", "A", "A_1st",
-           "A_lin", "A_lin+visc", "A_paper", "err_lam", "err_A", "err_A_visc")
+           "A_lin", "A_lin+visc", "A_paper", "err_lam", "err_A", "err_A_visc", "err_A_1st",
+           "err_A_1st_visc")
     print("| " + " | ".join(hdr) + " |")
     print("|" + "---|" * len(hdr))
     for r in rows:
@@ -158,7 +161,8 @@ def main(argv=None):
         print(f"| {r['name']} | {r['lam_phase']:.3f} | {r['lam_profile']:.3f} | {r['lam_linear']:.3f} | "
               f"{nl} | {pl} | {r['A']:.4f} | {r['A_harmonic']:.4f} | {r['A_linear']:.4f} | "
               f"{r['A_linear_viscous']:.4f} | {pa} | {100 * r['err_lam']:+.2f} % | "
-              f"{100 * r['err_A']:+.2f} % | {100 * r['err_A_viscous']:+.2f} % |")
+              f"{100 * r['err_A']:+.2f} % | {100 * r['err_A_viscous']:+.2f} % | "
+              f"{100 * r['err_A_1st']:+.2f} % | {100 * r['err_A_1st_viscous']:+.2f} % |")
     print("A_lin+visc: linear theory damped by the case's viscosity between the paddle and each "
           "gauge (theory.progressive_wave_damping), averaged over the gauges")
     small = [r for r in rows if r["stroke"] < 0.05]
@@ -167,6 +171,8 @@ def main(argv=None):
         # paper's nu = 1e-3 m^2/s a linear wave loses 2-3 % of its height between the paddle and
         # the gauges (Lamb's laminar damping), which is physics, not solver error. The
         # comparison with the inviscid transfer function is printed too (docs/validation.md).
+        worst_1 = max(max(abs(r["err_lam"]), abs(r["err_A_1st_viscous"])) for r in small)
+        print(f"small_amplitude_max_rel_error_first_harmonic={worst_1:.4f}")
         worst_i = max(max(abs(r["err_lam"]), abs(r["err_A"])) for r in small)
         print(f"small_amplitude_max_rel_error_inviscid_theory={worst_i:.4f}")
         worst = max(max(abs(r["err_lam"]), abs(r["err_A_viscous"])) for r in small)

@@ -355,6 +355,8 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
     kappa = progressive_wave_damping(T, DEPTH, case.fluid.viscosity, case.fluid.gravity)
     res["A_linear_viscous"] = res["A_linear"] * float(np.mean(np.exp(-kappa * np.asarray(xs_g))))
     res["err_A_viscous"] = res["A"] / res["A_linear_viscous"] - 1
+    res["err_A_1st"] = res["A_harmonic"] / res["A_linear"] - 1
+    res["err_A_1st_viscous"] = res["A_harmonic"] / res["A_linear_viscous"] - 1
     res["viscosity"] = case.fluid.viscosity
     return res, (ts, pos, data), case
 

@@ -5,25 +5,31 @@ bodies come within dx of each other. Each such pair k gets a normal impulse lamb
 along n_k = (x_a - x_b)/|x_a - x_b|, applied to particle a and, opposite, to b, so that after
 it the pair no longer approaches faster than the restitution allows:
 
-    v_k' = J_k q'' >= -e min(v_k, 0) + beta max(0, dx - r_k - slop) / dt,  lambda_k (v_k' - target_k) = 0,
+    v_k' = J_k q' >= -e min(v_k, 0),  lambda_k (v_k' + e min(v_k, 0)) = 0,
 
 with J_k = n_k . Phi_a - n_k . Phi_b (Phi as in plate.py; a wall has no coordinates) and the
 impulses acting through the plates' dry mass matrices: q' += M^-1 J^T lambda. This linear
 complementarity problem is solved by an active set (contact_impulses). The impulses are equal and opposite
 and central (along the line between the two particles), so a collision conserves the plates'
 linear and angular momentum to round-off; e = 1 conserves the kinetic energy of a single-point
-impact, e = 0 (the default) stops the approach. The small bias (beta) pushes apart pairs that
-have come closer than dx, so that a plate resting on the floor does not sink into it step by
-step; contact is frictionless. The fluid is not part of the impulse: it sees the new plate
-velocity in the next pressure solve.
+impact, e = 0 (the default) stops the approach. Contact is frictionless.
+
+The fluid is not part of the impulse: the water moving with a plate (its added mass) keeps
+pushing it on for a few steps after the impulse has stopped it, and the plates close in by
+that push. So after the impulses the positions are projected apart: pairs closer than
+dx (1 - slop) are moved to that distance by pseudo-impulses mu >= 0 (the same complementarity
+problem on the gaps, q += M^-1 J^T mu, twice, as the pitch makes positions nonlinear in q).
+Like the impulses they are equal, opposite and central, so the plates' centre of mass stays
+where it is; they change no velocity, so they add no energy (unlike a velocity bias, which
+would send the plates apart after the push).
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-BIAS = 0.1  # fraction of the overlap beyond the slop removed per step
-SLOP = 0.05  # overlap (fraction of dx) left alone: an impact or a resting contact gets no push
+SLOP = 0.05  # overlap (fraction of dx) left alone: a resting contact is not moved every step
+PROJECTION_PASSES = 2
 
 
 def contact_impulses(A: np.ndarray, c: np.ndarray, max_changes: int = 200) -> np.ndarray:
@@ -94,14 +100,11 @@ class PlateContact:
         wall = np.concatenate([np.zeros(len(pp), bool), np.ones(len(pw), bool)])
         return a, b, wall
 
-    def resolve(self, dt: float) -> int:
-        """Apply the contact impulses to the plates' velocities; the number of pairs in contact."""
+    def _contacts(self):
+        """The pairs closer than dx at the current positions: (a, b, wall, n, r, J)."""
         g = self.group
         x = g.positions()
         a, b, wall = self._pairs(x)
-        self.pairs, self.impulses = len(a), 0.0
-        if not len(a):
-            return 0
         xb = np.where(wall[:, None], self.wall_pos[np.where(wall, b, 0)] if len(self.wall_pos)
                       else 0.0, x[np.where(wall, 0, b)])
         d = x[a] - xb
@@ -112,19 +115,39 @@ class PlateContact:
         phi = g.phi()
         J = np.einsum("kd,kmd->km", n, phi[a])
         J[~wall] -= np.einsum("kd,kmd->km", n[~wall], phi[b[~wall]])
-        qd = g.qd
-        v = J @ qd
+        return a, b, wall, r, J
+
+    def _apply(self, which: str, delta: np.ndarray) -> None:
+        for body, sl in zip(self.group.bodies, self.group.slices):
+            if not body.spec.fixed:
+                setattr(body, which, getattr(body, which) + delta[sl])
+
+    def resolve(self, dt: float) -> int:
+        """Apply the contact impulses to the plates' velocities, then project overlapping pairs
+        apart; the number of pairs in contact."""
+        a, b, wall, r, J = self._contacts()
+        self.pairs, self.impulses, self.projected = len(a), 0.0, 0.0
+        if not len(a):
+            return 0
         A = (J * self.inv_mass[None, :]) @ J.T
+        v = J @ self.group.qd
         e = self.restitution[self.body_of[a]]
         e = np.where(wall, e, np.minimum(e, self.restitution[self.body_of[np.where(wall, 0, b)]]))
-        target = (-e * np.minimum(v, 0.0)
-                  + BIAS * np.maximum(0.0, self.dx * (1.0 - SLOP) - r) / dt)
-        lam = contact_impulses(A, v - target)
-        if not lam.any():
-            return len(a)
-        qd_new = qd + self.inv_mass * (J.T @ lam)
-        for body, sl in zip(g.bodies, g.slices):
-            if not body.spec.fixed:
-                body.qd = qd_new[sl].copy()
-        self.impulses = float(lam.sum())
-        return len(a)
+        lam = contact_impulses(A, v + e * np.minimum(v, 0.0))
+        if lam.any():
+            self._apply("qd", self.inv_mass * (J.T @ lam))
+            self.impulses = float(lam.sum())
+        n_pairs = len(a)
+        for k in range(PROJECTION_PASSES):
+            if k:
+                a, b, wall, r, J = self._contacts()
+                if not len(a):
+                    break
+                A = (J * self.inv_mass[None, :]) @ J.T
+            gap = r - self.dx * (1.0 - SLOP)
+            if gap.min() >= 0.0:
+                break
+            mu = contact_impulses(A, gap)
+            self._apply("q", self.inv_mass * (J.T @ mu))
+            self.projected = max(self.projected, float(-gap.min()))
+        return n_pairs

@@ -545,6 +545,28 @@ class PressureSolver:
             it = self.max_iterations
         return self._checked(x, it, res, False)
 
+    def solve_many(self, A, B: np.ndarray, X0: np.ndarray, direct: bool = False) -> None:
+        """Solve A X = B for the columns of B, in place of X0 (the plates' added mass: one
+        column per generalised coordinate). `direct`: one sparse LU factorisation and its
+        back-solves instead of a Krylov solve per column; with several floes on 15,500
+        unknowns it took 0.30 s to factorise and 0.04 s for 12 columns, against 1.3 s for
+        12 Krylov solves (bench/added_mass.py)."""
+        n = B.shape[1]
+        if direct:
+            try:
+                lu = spla.splu(A.astype(np.float64).tocsc(), permc_spec="COLAMD")
+            except RuntimeError:  # singular (an unanchored pocket): column by column
+                lu = None
+            if lu is not None:
+                X0[:] = lu.solve(np.asarray(B, dtype=np.float64))
+                bnorm = np.linalg.norm(B, axis=0)
+                res = np.linalg.norm(B - A @ X0, axis=0) / np.where(bnorm > 0, bnorm, 1.0)
+                worst = float(res.max(initial=0.0))
+                self._checked(X0[:, 0], 0, worst if np.isfinite(worst) else np.nan, False)
+                return
+        for k in range(n):
+            X0[:, k], _ = self.solve_more(A, B[:, k], X0[:, k])
+
     def _without_hierarchy(self, A, b, x0):
         """The two methods without a hierarchy: CG with a diagonal preconditioner, or Jacobi."""
         if self.method == "jacobi_cg":

@@ -44,6 +44,7 @@ from .timestep import gravity_wave_limit, stable_dt
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
 SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's accelerations may add
+DIRECT_ADDED_MASS_UNKNOWNS = 100_000  # fluid particles up to which several plates use one LU (measured at 15,500)
 
 
 @njit(parallel=True, cache=True)
@@ -216,6 +217,7 @@ class ISPHStep:
         self._plate_P = np.zeros((nf, nd))
         self._plate_B_norm_ref = np.zeros(nd)  # column norms of B when M_a was last computed
         self._plate_steps = 0  # since M_a was last computed
+        self._plate_Ma_raw = np.zeros((nd, nd))  # M_a as computed, before symmetrising
 
     def split_plate(self, i: int, s_b: float, t: float) -> None:
         """Plate i split at station s_b at time t into two plates (bodies/plate_fracture.py);
@@ -275,25 +277,49 @@ class ISPHStep:
                           self._plate_force)
         return generalised(self._plate_force, self._phi)
 
-    def _sensitivity_change(self, norms: np.ndarray) -> float:
-        """Largest relative change of the norm of a rigid-body column of B since M_a was
-        computed: when water runs on to or off the plate its added mass changes within a few
-        steps (by a third in ~10 steps as an end dives in), faster than a fixed refresh follows.
-        The norm follows the wetted length; single entries (and the elastic columns) change by
-        10-20 % a step as particles move past each other, which would trigger every step."""
+    def _sensitivity_change(self, norms: np.ndarray) -> np.ndarray:
+        """Relative change of the norm of each rigid-body column of B since M_a was computed
+        (zero for the elastic columns): when water runs on to or off the plate its added mass
+        changes within a few steps (by a third in ~10 steps as an end dives in), faster than a
+        fixed refresh follows. The norm follows the wetted length; single entries (and the
+        elastic columns) change by 10-20 % a step as particles move past each other, which
+        would trigger every step."""
         rigid = self.plates.rigid_columns
         ref = self._plate_B_norm_ref[rigid]
-        return float(np.max(np.abs(norms[rigid] - ref) / np.maximum(ref, 1e-300), initial=0.0))
+        change = np.zeros(len(norms))
+        change[rigid] = np.abs(norms[rigid] - ref) / np.maximum(ref, 1e-300)
+        return change
 
-    def _update_added_mass(self, A, nbrs):
+    def _direct_added_mass(self) -> bool:
+        """Several plates (as many columns as coordinates, 12 a floe): one LU factorisation of
+        the pressure matrix serves them all (PressureSolver.solve_many); its fill grows faster
+        than the Krylov solves' cost, so only up to DIRECT_ADDED_MASS_UNKNOWNS. One plate keeps
+        its Krylov solves, as before several plates."""
+        return len(self.plates) > 1 and self.p.n_fluid <= DIRECT_ADDED_MASS_UNKNOWNS
+
+    def _update_added_mass(self, A, nbrs, columns=None):
+        """M_a from the pressure solve, all columns, or only `columns` (the coordinates of the
+        plates whose wetted length changed): its other entries are kept from the last refresh,
+        and the refreshed columns give the rows as well (M_a is symmetric)."""
         pl, (a, b), p = self.plates, self.plate_range, self.p
         nf = p.n_fluid
-        Ma = np.zeros((pl.n_dof, pl.n_dof))
-        for k in range(pl.n_dof):
-            self._plate_P[:, k], _ = self.solver.solve_more(A, self._plate_B[:, k], self._plate_P[:, k])
+        if columns is None:
+            cols = range(pl.n_dof)
+            Ma = np.zeros((pl.n_dof, pl.n_dof))
+            self.solver.solve_many(A, self._plate_B, self._plate_P, self._direct_added_mass())
+        else:
+            cols = columns
+            Ma = self._plate_Ma_raw.copy()
+            P = self._plate_P[:, cols]
+            self.solver.solve_many(A, self._plate_B[:, cols], P, self._direct_added_mass())
+            self._plate_P[:, cols] = P
+        for k in cols:
             self._lin_pressure[:nf] = self._plate_P[:, k]
             self._lin_acc[a:b] = self._phi[:, k, :]
             Ma[:, k] = -self._plate_forces(self._lin_pressure, self._lin_acc, True, nbrs)
+        if columns is not None:
+            Ma[cols, :] = Ma[:, cols].T
+        self._plate_Ma_raw[...] = Ma
         pl.set_added_mass(Ma)
         self.added_mass_updates += 1
 
@@ -308,12 +334,17 @@ class ISPHStep:
             self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
             self._plate_steps += 1
             norms = np.sqrt((self._plate_B ** 2).sum(axis=0))
-            self.added_mass_change = self._sensitivity_change(norms)
-            if (self._plate_steps >= pl.added_mass_interval
-                    or self.added_mass_change > pl.added_mass_tolerance):
+            change = self._sensitivity_change(norms)
+            self.added_mass_change = float(change.max(initial=0.0))
+            changed = [sl for sl in pl.slices if change[sl].max() > pl.added_mass_tolerance]
+            if self._plate_steps >= pl.added_mass_interval or (changed and len(pl) == 1):
                 self._update_added_mass(A, nbrs)
                 self._plate_B_norm_ref[:] = norms
                 self._plate_steps = 0
+            elif changed:  # several plates: refresh those whose wetted length changed
+                cols = np.concatenate([np.arange(sl.start, sl.stop) for sl in changed])
+                self._update_added_mass(A, nbrs, cols)
+                self._plate_B_norm_ref[cols] = norms[cols]
         p.pressure[: p.n_fluid] = pres + self._hydrostatic  # the forces need p itself
         Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
         qd_old = pl.qd.copy()
