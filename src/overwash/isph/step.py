@@ -44,7 +44,8 @@ from .timestep import gravity_wave_limit, stable_dt
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
 SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's accelerations may add
-DIRECT_ADDED_MASS_UNKNOWNS = 100_000  # fluid particles up to which several plates use one LU (measured at 15,500)
+DIRECT_ADDED_MASS_COLUMNS = 24  # added-mass columns from which one LU serves them all
+DIRECT_ADDED_MASS_UNKNOWNS = 30_000  # and fluid particles up to which (measured at 15,500)
 
 
 @njit(parallel=True, cache=True)
@@ -290,12 +291,16 @@ class ISPHStep:
         change[rigid] = np.abs(norms[rigid] - ref) / np.maximum(ref, 1e-300)
         return change
 
-    def _direct_added_mass(self) -> bool:
-        """Several plates (as many columns as coordinates, 12 a floe): one LU factorisation of
-        the pressure matrix serves them all (PressureSolver.solve_many); its fill grows faster
-        than the Krylov solves' cost, so only up to DIRECT_ADDED_MASS_UNKNOWNS. One plate keeps
-        its Krylov solves, as before several plates."""
-        return len(self.plates) > 1 and self.p.n_fluid <= DIRECT_ADDED_MASS_UNKNOWNS
+    def _direct_added_mass(self, n_columns: int) -> bool:
+        """Whether one LU factorisation of the pressure matrix should serve the added mass's
+        columns (PressureSolver.solve_many) instead of a warm-started Krylov solve each: at
+        15,500 unknowns the factorisation cost 0.30 s, a back-solve 4 ms and a Krylov solve
+        17 ms (bench/added_mass.py), so it pays from about 24 columns; the factorisation
+        grows faster with the unknowns than a solve does (its fill), so not beyond
+        DIRECT_ADDED_MASS_UNKNOWNS. One plate (at most a few dozen coordinates) keeps its
+        Krylov solves, as before several plates."""
+        return (len(self.plates) > 1 and n_columns >= DIRECT_ADDED_MASS_COLUMNS
+                and self.p.n_fluid <= DIRECT_ADDED_MASS_UNKNOWNS)
 
     def _update_added_mass(self, A, nbrs, columns=None):
         """M_a from the pressure solve, all columns, or only `columns` (the coordinates of the
@@ -306,12 +311,12 @@ class ISPHStep:
         if columns is None:
             cols = range(pl.n_dof)
             Ma = np.zeros((pl.n_dof, pl.n_dof))
-            self.solver.solve_many(A, self._plate_B, self._plate_P, self._direct_added_mass())
+            self.solver.solve_many(A, self._plate_B, self._plate_P, self._direct_added_mass(pl.n_dof))
         else:
             cols = columns
             Ma = self._plate_Ma_raw.copy()
             P = self._plate_P[:, cols]
-            self.solver.solve_many(A, self._plate_B[:, cols], P, self._direct_added_mass())
+            self.solver.solve_many(A, self._plate_B[:, cols], P, self._direct_added_mass(len(cols)))
             self._plate_P[:, cols] = P
         for k in cols:
             self._lin_pressure[:nf] = self._plate_P[:, k]
