@@ -143,6 +143,21 @@ def test_off_centre_collision_conserves_angular_momentum():
     assert ke(g3) <= k0 * (1 + 1e-12)
 
 
+@pytest.mark.parametrize("offset", [0.4 * DX, 1.5 * DX])
+def test_end_faces_push_along_the_axis_when_the_rows_are_offset(offset):
+    """End to end with their particle rows offset in height, the plates meet on their end
+    faces: the impulse is along the axis (no heave), whatever the line between the nearest
+    particles (up to 24 degrees off the axis at a 0.4 dx offset)."""
+    group, contact = _touching(0.0, offset=offset)
+    b0, b1 = group.bodies
+    b0.qd[b0.i_heave] = 0.0
+    before = _momentum(group, (1.0, 0.2))
+    assert contact.resolve(1e-3) > 0 and contact.impulses > 0
+    assert abs(b0.qd[b0.i_heave]) < 1e-12 and abs(b1.qd[b1.i_heave]) < 1e-12
+    after = _momentum(group, (1.0, 0.2))
+    assert np.allclose(after, before, rtol=0, atol=ROUND_OFF * np.abs(before).max())
+
+
 def test_an_overlap_is_projected_apart_keeping_centre_of_mass_and_velocities():
     group, contact = _touching(0.0, apart=0.7)
     mass = np.array([b.mass for b in group.bodies])

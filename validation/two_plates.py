@@ -7,10 +7,12 @@ cases/plate_at_rest.toml's 3 m x 0.5 m tank of still water with two rigid plates
 surge: A (0.8 m x 2 cm, 500 kg/m^3, Archimedes draft 10 mm) at x = 0.9 m moving right at
 --speed, and B (0.6 m x 2 cm, 800 kg/m^3, draft 16 mm) 10 cm beyond it moving left at --speed.
 Reports each plate's draft over the last third of the run against the water level measured by
-the gauges near the walls (target: within 10 % of the thickness), the smallest end-to-end gap
-(target: > -0.1 dx, no interpenetration), the largest relative change of the two plates'
-momentum (p_x, p_y, L_z) across a contact step (the impulses; target 1 %), and the momentum
-just before and after the collision beside its change per sample from the water before it.
+the gauges near the walls (target: within 10 % of the thickness); the smallest contact gap at
+the end of any step, a particle's disc against the other plate's outline
+(bodies/plate_contact.py; target: > -0.1 dx, no interpenetration), and the smallest end-to-end
+gap of the two logged rectangles; the largest relative change of the two plates' momentum
+(p_x, p_y, L_z) across the impulses of a contact step (target 1 %); and the momentum just
+before and after the collision beside its change per sample from the water before it.
 Ends with `two_plates_pass=<True|False>`.
 """
 from __future__ import annotations
@@ -63,21 +65,29 @@ def main(argv=None) -> int:
     case = loads_case(text, overrides={"resolution.dx": a.dx, "time.end_time": a.end_time})
     sim = Simulation(case, a.out, progress=False)
     group, contact = sim.step.plates, sim.step.plate_contact
-    jumps = []
-    resolve = contact.resolve
+    jumps, gaps = [], []
+    resolve, apply = contact.resolve, contact._apply
 
     def momentum():
         return sum(rigid_momentum(b.mass, b.inertia, b.centre(), b.centre_velocity(),
                                   b.qd[b.i_pitch], (1.5, 0.5)) for b in group.bodies)
 
-    def checked(dt):
+    def checked_apply(which, delta):
+        if which != "qd":  # the projection moves the plates and changes no velocity
+            return apply(which, delta)
         before = momentum()
+        apply(which, delta)
+        jumps.append(float(np.abs(momentum() - before).max() / np.abs(before).max()))
+
+    def checked(dt):
         n = resolve(dt)
         if n:
-            jumps.append(float(np.abs(momentum() - before).max() / np.abs(before).max()))
+            gap = contact._contacts()[0]
+            if len(gap):
+                gaps.append(float(gap.min()))
         return n
 
-    contact.resolve = checked
+    contact._apply, contact.resolve = checked_apply, checked
     finished, why = run_keeping_output(sim)
     logs = [xr.open_dataset(a.out / f"plate_{i}.nc").load() for i in range(2)]
     with xr.open_dataset(a.out / "timeseries.nc") as ts:
@@ -100,9 +110,11 @@ def main(argv=None) -> int:
     m = [b.mass for b in group.bodies]
     P = m[0] * logs[0].plate_u.values + m[1] * logs[1].plate_u.values
     touch = np.nonzero(gap < 0.05 * a.dx)[0]
-    print(f"  smallest gap {gap.min() / a.dx:+.3f} dx; contact steps {len(jumps)}, largest momentum "
-          f"change across one {max(jumps, default=0.0):.2e} (relative)")
-    ok &= gap.min() > -0.1 * a.dx and bool(jumps) and max(jumps) < 0.01
+    smallest = min(gaps, default=np.inf)
+    print(f"  smallest contact gap {smallest / a.dx:+.3f} dx ({len(gaps)} steps in contact); smallest "
+          f"end-to-end gap of the logged rectangles {gap.min() / a.dx:+.3f} dx; steps with impulses "
+          f"{len(jumps)}, largest momentum change across them {max(jumps, default=0.0):.2e} (relative)")
+    ok &= smallest > -0.1 * a.dx and bool(jumps) and max(jumps) < 0.01
     if len(touch) and touch[0] >= 3:
         k = touch[0]
         drag = (P[k - 1] - P[k - 3]) / 2

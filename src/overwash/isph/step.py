@@ -213,7 +213,9 @@ class ISPHStep:
     def _set_plate_group(self, group):
         nf, nd = self.p.n_fluid, group.n_dof
         self.plates = group
-        self.plate_contact = PlateContact(group, self.p.pos[self.p.kind == WALL], self.p.dx)
+        wall = self.p.kind == WALL
+        self.plate_contact = PlateContact(group, self.p.pos[wall], self.p.dx,
+                                          self.p.wall_normal[wall], self.p.wall_depth[wall])
         self._plate_B = np.zeros((nf, nd))
         self._plate_P = np.zeros((nf, nd))
         self._plate_B_norm_ref = np.zeros(nd)  # column norms of B when M_a was last computed
