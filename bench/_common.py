@@ -73,3 +73,21 @@ def jit_warmup(case_path: Path = WAVE_CASE, n: int = 2000, steps: int = 2) -> fl
         step.advance(t, dt)
         t += dt
     return time.perf_counter() - t0
+
+
+def resumed_copy(run_dir: Path, seconds: float, prefix: str):
+    """A copy of run_dir (its snapshots left out) in a scratch folder, resumed from its newest
+    checkpoint to run `seconds` more: (simulation, start time, scratch folder to remove)."""
+    import shutil
+    import tempfile
+
+    from overwash.checkpoint import newest_valid
+    from overwash.simulation import Simulation
+
+    scratch = Path(tempfile.mkdtemp(prefix=prefix))
+    run = scratch / Path(run_dir).name
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("snapshots"))
+    (run / "snapshots").mkdir()
+    _, data = newest_valid(run)
+    t0 = float(data["attrs"]["t"])
+    return Simulation.resume(run, end_time=t0 + seconds, progress=False), t0, scratch

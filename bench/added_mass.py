@@ -9,20 +9,19 @@ simulated time, and at every refresh of the added mass solves the step's very sy
 step's kept multigrid hierarchy, warm-started from the last refresh (PressureSolver.solve_more),
 and by one sparse LU factorisation and its back-solves. Prints the mean wall time of each and
 the largest relative difference of their columns. The step itself goes on with
-PressureSolver.solve_many. A benchmark, not a test.
+PressureSolver.solve_many as it would. A benchmark, not a test.
 """
 from __future__ import annotations
 
 import argparse
 import shutil
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from _common import header
+from _common import header, resumed_copy
 
 
 def main(argv=None):
@@ -31,22 +30,13 @@ def main(argv=None):
     ap.add_argument("--time", type=float, default=0.05, help="simulated seconds to run")
     a = ap.parse_args(argv)
 
-    from overwash.checkpoint import newest_valid
-    from overwash.simulation import Simulation
-
     print(header())
-    scratch = Path(tempfile.mkdtemp(prefix="added_mass_"))
-    run = scratch / a.run_dir.name
-    shutil.copytree(a.run_dir, run, ignore=shutil.ignore_patterns("snapshots"))
-    (run / "snapshots").mkdir()
-    _, data = newest_valid(run)
-    t0 = float(data["attrs"]["t"])
-    sim = Simulation.resume(run, end_time=t0 + a.time, progress=False)
+    sim, t0, scratch = resumed_copy(a.run_dir, a.time, "added_mass_")
     solver = sim.step.solver
     solve_many = solver.solve_many
     rows = []
 
-    def timed(A, B, X0):
+    def timed(A, B, X0, direct=False):
         X = X0.copy()
         t1 = time.perf_counter()
         for k in range(B.shape[1]):
@@ -56,16 +46,18 @@ def main(argv=None):
         t3 = time.perf_counter()
         scale = np.maximum(np.abs(Y).max(axis=0), 1e-300)
         rows.append((B.shape[1], t2 - t1, t3 - t2, float((np.abs(X - Y).max(axis=0) / scale).max())))
-        solve_many(A, B, X0)
+        solve_many(A, B, X0, direct)
 
     solver.solve_many = timed
     sim.run()
     print(f"{a.run_dir}: t = {t0:.4g} -> {sim.t:.4g} s, {len(rows)} refreshes, "
-          f"{sim.particles.n_fluid} unknowns, {rows[0][0] if rows else 0} columns")
+          f"{sim.particles.n_fluid} unknowns")
     if rows:
-        _, krylov, lu, diff = np.array(rows).T
-        print(f"column by column (kept multigrid): {krylov.mean():.3f} s a refresh")
-        print(f"one LU factorisation + back-solves: {lu.mean():.3f} s a refresh")
+        cols, krylov, lu, diff = np.array(rows).T
+        for n in np.unique(cols):
+            k = cols == n
+            print(f"{int(n)} columns ({int(k.sum())} refreshes): column by column (kept multigrid) "
+                  f"{krylov[k].mean():.3f} s, one LU factorisation + back-solves {lu[k].mean():.3f} s")
         print(f"largest relative difference of a column: {diff.max():.2e}")
     shutil.rmtree(scratch, ignore_errors=True)
 

@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import argparse
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from _common import header
+from _common import header, resumed_copy
 
 
 def main(argv=None):
@@ -35,17 +34,8 @@ def main(argv=None):
     ap.add_argument("--time", type=float, default=0.05, help="simulated seconds to run")
     a = ap.parse_args(argv)
 
-    from overwash.checkpoint import newest_valid
-    from overwash.simulation import Simulation
-
     print(header())
-    scratch = Path(tempfile.mkdtemp(prefix="ppe_guess_"))
-    run = scratch / a.run_dir.name
-    shutil.copytree(a.run_dir, run, ignore=shutil.ignore_patterns("snapshots"))
-    (run / "snapshots").mkdir()
-    _, data = newest_valid(run)
-    t0 = float(data["attrs"]["t"])
-    sim = Simulation.resume(run, end_time=t0 + a.time, progress=False)
+    sim, t0, scratch = resumed_copy(a.run_dir, a.time, "ppe_guess_")
     solver = sim.step.solver
     solve = solver.solve
     history: list[np.ndarray] = []

@@ -194,16 +194,32 @@ class PlateBody:
         """(n_plate, n_dof, 2): particle acceleration per unit generalised acceleration."""
         q = self.q if q is None else q
         th = q[self.i_pitch]
-        d = self.positions(q) - self.centre(q)
-        out = np.zeros((self.n, self.n_dof, 2))
+        out = self._rigid_phi(self.positions(q) - self.centre(q))
+        if self.n_modes:
+            normal = np.array([-math.sin(th), math.cos(th)])
+            out[:, self.i_modes, :] = self.zeta[:, :, None] * normal[None, None, :]
+        return out
+
+    def phi_at(self, points: np.ndarray) -> np.ndarray:
+        """(k, n_dof, 2): Phi at the world points of the plate (or on its outline, as for a
+        contact): the rigid motion extended to them, the modes at their stations."""
+        c, th = self.centre(), self.q[self.i_pitch]
+        d = np.asarray(points, dtype=float) - c
+        out = self._rigid_phi(d)
+        if self.n_modes:
+            ct, st = math.cos(th), math.sin(th)
+            s = np.clip(ct * d[:, 0] + st * d[:, 1], -0.5 * self.length, 0.5 * self.length)
+            out[:, self.i_modes, :] = self.modes.shapes(s).T[:, :, None] * np.array([-st, ct])
+        return out
+
+    def _rigid_phi(self, d: np.ndarray) -> np.ndarray:
+        """Phi with its rigid columns filled for points at d from the centre, modes zero."""
+        out = np.zeros((len(d), self.n_dof, 2))
         if self.surge:
             out[:, self.i_surge, 0] = 1.0
         out[:, self.i_heave, 1] = 1.0
         out[:, self.i_pitch, 0] = -d[:, 1]
         out[:, self.i_pitch, 1] = d[:, 0]
-        if self.n_modes:
-            normal = np.array([-math.sin(th), math.cos(th)])
-            out[:, self.i_modes, :] = self.zeta[:, :, None] * normal[None, None, :]
         return out
 
     def velocities(self, q=None, qd=None) -> np.ndarray:

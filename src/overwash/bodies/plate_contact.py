@@ -108,22 +108,6 @@ class PlateContact:
         th = body.q[body.i_pitch]
         return body.centre(), math.cos(th), math.sin(th)
 
-    def _phi_at(self, body, p: np.ndarray) -> np.ndarray:
-        """(k, n_dof, 2): velocity of `body`'s material points at the world points p per unit
-        generalised velocity (the rigid motion extended to p; the modes at p's station)."""
-        c, ct, st = self._frame(body)
-        d = p - c
-        out = np.zeros((len(p), body.n_dof, 2))
-        if body.surge:
-            out[:, body.i_surge, 0] = 1.0
-        out[:, body.i_heave, 1] = 1.0
-        out[:, body.i_pitch, 0] = -d[:, 1]
-        out[:, body.i_pitch, 1] = d[:, 0]
-        if body.n_modes:
-            s = np.clip(ct * d[:, 0] + st * d[:, 1], -0.5 * body.length, 0.5 * body.length)
-            out[:, body.i_modes, :] = body.modes.shapes(s).T[:, :, None] * np.array([-st, ct])
-        return out
-
     def _outline(self, body, x: np.ndarray):
         """Signed distance d of the points x from `body`'s outline (negative inside), the
         outward normal n there and the closest point p on it (world coordinates)."""
@@ -178,12 +162,12 @@ class PlateContact:
             a, d, n, p = a[keep], d[keep], n[keep], p[keep]
             ia = self.body_of[a]
             J = np.zeros((len(a), g.n_dof))
-            phi_b = self._phi_at(B, p)
+            phi_b = B.phi_at(p)
             J[:, g.slices[jb]] -= np.einsum("kd,kmd->km", n, phi_b)
             for i in np.unique(ia):
                 sel = ia == i
                 J[np.ix_(sel, np.arange(g.slices[i].start, g.slices[i].stop))] += np.einsum(
-                    "kd,kmd->km", n[sel], self._phi_at(g.bodies[i], p[sel]))
+                    "kd,kmd->km", n[sel], g.bodies[i].phi_at(p[sel]))
             gaps.append(d - 0.5 * dx)
             rows.append(J)
             rest.append(np.minimum(self.restitution[ia], self.restitution[jb]))
@@ -211,7 +195,7 @@ class PlateContact:
                 for i in np.unique(ia):
                     sel = ia == i
                     J[np.ix_(sel, np.arange(g.slices[i].start, g.slices[i].stop))] = np.einsum(
-                        "kd,kmd->km", n[sel], self._phi_at(g.bodies[i], p[sel]))
+                        "kd,kmd->km", n[sel], g.bodies[i].phi_at(p[sel]))
                 gaps.append(s - 0.5 * dx)
                 rows.append(J)
                 rest.append(self.restitution[ia])
