@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 from overwash.bodies.plate import PlateBody, plate_reference_points
-from overwash.bodies.plate_fracture import settle_time, split_body, split_station
+from overwash.bodies.plate_fracture import piece_modes, settle_time, split_body, split_station
 from overwash.case import CaseError, loads_case
 from overwash.checkpoint import list_checkpoints
 from overwash.simulation import Simulation
@@ -88,7 +88,9 @@ def test_split_station_and_pieces():
     (a, ma), (b, mb) = pieces
     assert ma.sum() + mb.sum() == body.n and not (ma & mb).any()
     assert (a.length, b.length) == pytest.approx((0.62, 0.38))
-    assert a.n_modes == b.n_modes == 6
+    assert a.n_modes == b.n_modes == 6  # all resolved at dx = 1 cm
+    # a piece 5 dx long keeps the modes of wavelength 2 l / (n + 1/2) >= 4 dx: two
+    assert piece_modes(body, 0.05, 0.01) == 2 and piece_modes(body, 0.3, 0.01) == 6
     # each piece's particles stay on its own lattice and near where they were
     assert np.allclose(np.sort(np.unique(a.ref[:, 0].round(9))),
                        -0.31 + (np.arange(62) + 0.5) * 0.01)

@@ -3,13 +3,16 @@
 The station is put on the boundary between two columns of the plate's particles nearest to
 where |sigma| is largest, so that each piece keeps the parent's particles there, already on
 the piece's own lattice (the particles of a plate of length l with n columns sit at
-(i + 1/2) l/n - l/2). Each piece gets the state of plate_split.split_state: the mass, linear
-and angular momentum of its stretch, its chord as pitch and the rest of the deflection in its
-own free-free modes, as many as the parent has (with fewer, in proportion to the length, the
-projection of the parent's deflection on a half-length piece's three modes overshot its
-curvature by 10 % and the piece broke again on the next step). A split that would leave a piece
-shorter than the minimum length is not made (the stress of a free-free plate vanishes at its
-ends, so this only happens near them).
+(i + 1/2) l/n - l/2). Each piece gets the state of plate_split.split_state:
+the mass, linear and angular momentum of its stretch, its chord as pitch and the rest of the
+deflection in its own free-free modes, as many as the parent has, less those shorter than
+4 dx (piece_modes). With all the parent's modes, a piece 5 dx long carried modes down to a
+wavelength of dx, which its particles cannot resolve, and their bending stress reached
+30-60 MPa (the strength was 25 kPa) in the floe case; with the modes longer than the parent's
+shortest alone, a 0.38 m piece of a 1 m plate kept one mode and lost the 2 mm of its share of
+the parent's deflection that needed the second. A split
+that would leave a piece shorter than the minimum length is not made (the stress of a
+free-free plate vanishes at its ends, so this only happens near them).
 """
 from __future__ import annotations
 
@@ -19,6 +22,8 @@ import numpy as np
 
 from .plate import PlateBody
 from .plate_split import split_state
+
+RESOLVED_WAVELENGTH = 4.0  # the shortest mode wavelength a piece keeps, in dx
 
 
 def settle_time(body: PlateBody) -> float:
@@ -33,6 +38,16 @@ def settle_time(body: PlateBody) -> float:
         return 0.0
     k = body.i_pitch + 1
     return 2.0 * math.pi * math.sqrt(body.M[k, k] / body.K[k])
+
+
+def piece_modes(body: PlateBody, length: float, dx: float) -> int:
+    """The parent's number of modes, less those of the piece's that its particles do not
+    resolve: mode n of a free-free piece of length l (beta_n l ~ (n + 1/2) pi) has the
+    wavelength 2 l / (n + 1/2), kept down to RESOLVED_WAVELENGTH dx."""
+    if not body.n_modes:
+        return 0
+    n = math.floor(2.0 * length / (RESOLVED_WAVELENGTH * dx) - 0.5 + 1e-9)
+    return max(0, min(body.n_modes, n))
 
 
 def min_piece_length(spec, dx: float) -> float:
@@ -59,7 +74,7 @@ def split_body(case, body: PlateBody, s_b: float, min_length: float):
     pieces = []
     for mask, (s0, s1) in ((left, (-0.5 * body.length, s_b)), (~left, (s_b, 0.5 * body.length))):
         length = s1 - s0
-        modes = body.n_modes
+        modes = piece_modes(body, length, case.resolution.dx)
         pieces.append((mask, s0, s1, length, modes))
     states = [split_state(body, s_b, min_length, n_modes=m)[i] for i, (*_, m) in enumerate(pieces)]
     out = []
