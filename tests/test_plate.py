@@ -4,6 +4,8 @@ A 2 m x 0.3 m tank at dx = 1 cm with the paper's plate (1 m x 2 cm, 500 kg/m^3, 
 an equilibrium draft of 1 cm). References are outside the code: Archimedes (the buoyancy of the
 submerged volume) and volume conservation (the level rise when the plate sinks in).
 """
+from pathlib import Path
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -176,3 +178,34 @@ def test_added_mass_is_not_refreshed_early_at_rest(tmp_path):
     assert sim.iteration > 100
     assert sim.step.added_mass_updates == 1
     assert sim.step.added_mass_change < sim.case.geometry.plates[0].added_mass_tolerance
+
+
+def one_plate_state(out):
+    """TANK's plate off-centre (x0 = 0.8 m), released with its bottom at the water line, free
+    to surge: 150 steps on one Numba thread (thread counts may order reductions differently)."""
+    import numba
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        case = loads_case(TANK.replace("x0 = 1.0", "x0 = 0.8").format(
+            end=0.3, plate='draft = 0.0\nsurge = "free"', time="max_dt = 2.0e-3"))
+        sim = Simulation(case, out / "run", progress=False)
+        sim.run()
+    finally:
+        numba.set_num_threads(threads)
+    with xr.open_dataset(out / "run" / "plate.nc") as ds:
+        logs = {k: ds[k].values for k in ("heave", "pitch_deg", "surge", "deflection", "force_y")}
+    return dict(pos=sim.particles.pos, vel=sim.particles.vel, pressure=sim.particles.pressure,
+                steps=sim.iteration, **logs)
+
+
+def test_one_plate_runs_bit_for_bit_as_before_several_plates(tmp_path):
+    """tests/data/one_plate_a26fd00.npz is one_plate_state run on the code of commit a26fd00,
+    before plates could be several (with contact and breakup): one plate must still give the
+    same particles and plate log to the last bit."""
+    ref = np.load(Path(__file__).parent / "data" / "one_plate_a26fd00.npz")
+    now = one_plate_state(tmp_path)
+    assert int(ref["steps"]) == now["steps"] == 150
+    for k in ref.files:
+        assert np.array_equal(ref[k], now[k]), k
