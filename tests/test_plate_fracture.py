@@ -88,9 +88,10 @@ def test_split_station_and_pieces():
     (a, ma), (b, mb) = pieces
     assert ma.sum() + mb.sum() == body.n and not (ma & mb).any()
     assert (a.length, b.length) == pytest.approx((0.62, 0.38))
-    assert a.n_modes == b.n_modes == 6  # all resolved at dx = 1 cm
-    # a piece 5 dx long keeps the modes of wavelength 2 l / (n + 1/2) >= 4 dx: two
-    assert piece_modes(body, 0.05, 0.01) == 2 and piece_modes(body, 0.3, 0.01) == 6
+    # the modes of wavelength 2 l / (n + 1/2) down to 10 thicknesses (0.2 m; 4 dx is 4 cm)
+    assert (a.n_modes, b.n_modes) == (5, 3)
+    assert piece_modes(body, 0.05, 0.01) == 0 and piece_modes(body, 0.3, 0.01) == 2
+    assert piece_modes(body, 0.3, 0.1) == 1  # at dx = 10 cm, 4 dx (0.4 m) limits
     # each piece's particles stay on its own lattice and near where they were
     assert np.allclose(np.sort(np.unique(a.ref[:, 0].round(9))),
                        -0.31 + (np.arange(62) + 0.5) * 0.01)

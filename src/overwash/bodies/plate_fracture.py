@@ -6,11 +6,12 @@ the piece's own lattice (the particles of a plate of length l with n columns sit
 (i + 1/2) l/n - l/2). Each piece gets the state of plate_split.split_state:
 the mass, linear and angular momentum of its stretch, its chord as pitch and the rest of the
 deflection in its own free-free modes, as many as the parent has, less those shorter than
-4 dx (piece_modes). With all the parent's modes, a piece 5 dx long carried modes down to a
-wavelength of dx, which its particles cannot resolve, and their bending stress reached
-30-60 MPa (the strength was 25 kPa) in the floe case; with the modes longer than the parent's
-shortest alone, a 0.38 m piece of a 1 m plate kept one mode and lost the 2 mm of its share of
-the parent's deflection that needed the second. A split
+4 dx or 10 thicknesses (piece_modes). With all the parent's modes, the floe case's 5 dx pieces
+carried modes down to a wavelength of dx, which their particles cannot resolve, and bending
+stresses of 30-60 MPa (the strength was 25 kPa); with the 4 dx limit alone, pieces five
+thicknesses long still bent to 0.3-1.3 MPa; with the modes longer than the parent's shortest
+alone, a 0.38 m piece of a 1 m plate kept one mode and lost the 2 mm of its share of the
+parent's deflection that needed the second. A split
 that would leave a piece shorter than the minimum length is not made (the stress of a
 free-free plate vanishes at its ends, so this only happens near them).
 """
@@ -24,6 +25,7 @@ from .plate import PlateBody
 from .plate_split import split_state
 
 RESOLVED_WAVELENGTH = 4.0  # the shortest mode wavelength a piece keeps, in dx
+THIN_PLATE_WAVELENGTH = 10.0  # and in thicknesses
 
 
 def settle_time(body: PlateBody) -> float:
@@ -41,12 +43,15 @@ def settle_time(body: PlateBody) -> float:
 
 
 def piece_modes(body: PlateBody, length: float, dx: float) -> int:
-    """The parent's number of modes, less those of the piece's that its particles do not
-    resolve: mode n of a free-free piece of length l (beta_n l ~ (n + 1/2) pi) has the
-    wavelength 2 l / (n + 1/2), kept down to RESOLVED_WAVELENGTH dx."""
+    """The parent's number of modes, less those of the piece that its particles do not resolve
+    or that are too short for a thin plate: mode n of a free-free piece of length l
+    (beta_n l ~ (n + 1/2) pi) has the wavelength 2 l / (n + 1/2), kept down to
+    RESOLVED_WAVELENGTH dx and THIN_PLATE_WAVELENGTH thicknesses (Euler-Bernoulli bending
+    leaves out shear and rotary inertia, which matter at wavelengths of a few thicknesses)."""
     if not body.n_modes:
         return 0
-    n = math.floor(2.0 * length / (RESOLVED_WAVELENGTH * dx) - 0.5 + 1e-9)
+    shortest = max(RESOLVED_WAVELENGTH * dx, THIN_PLATE_WAVELENGTH * body.thickness)
+    n = math.floor(2.0 * length / shortest - 0.5 + 1e-9)
     return max(0, min(body.n_modes, n))
 
 
