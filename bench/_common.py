@@ -91,3 +91,16 @@ def resumed_copy(run_dir: Path, seconds: float, prefix: str):
     _, data = newest_valid(run)
     t0 = float(data["attrs"]["t"])
     return Simulation.resume(run, end_time=t0 + seconds, progress=False), t0, scratch
+
+
+def resumed_from_command_line(description: str, prefix: str, argv=None):
+    """The command line of the scripts that time a resumed run (RUN_DIR, --time): prints the
+    header and returns RUN_DIR and resumed_copy's (simulation, start time, scratch folder)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--time", type=float, default=0.05, help="simulated seconds to run")
+    a = ap.parse_args(argv)
+    print(header())
+    return (a.run_dir,) + resumed_copy(a.run_dir, a.time, prefix)

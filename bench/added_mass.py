@@ -13,25 +13,17 @@ PressureSolver.solve_many as it would. A benchmark, not a test.
 """
 from __future__ import annotations
 
-import argparse
 import shutil
 import time
-from pathlib import Path
 
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from _common import header, resumed_copy
+from _common import resumed_from_command_line
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", type=Path)
-    ap.add_argument("--time", type=float, default=0.05, help="simulated seconds to run")
-    a = ap.parse_args(argv)
-
-    print(header())
-    sim, t0, scratch = resumed_copy(a.run_dir, a.time, "added_mass_")
+    run_dir, sim, t0, scratch = resumed_from_command_line(__doc__.split("\n")[0], "added_mass_", argv)
     solver = sim.step.solver
     solve_many = solver.solve_many
     rows = []
@@ -50,7 +42,7 @@ def main(argv=None):
 
     solver.solve_many = timed
     sim.run()
-    print(f"{a.run_dir}: t = {t0:.4g} -> {sim.t:.4g} s, {len(rows)} refreshes, "
+    print(f"{run_dir}: t = {t0:.4g} -> {sim.t:.4g} s, {len(rows)} refreshes, "
           f"{sim.particles.n_fluid} unknowns")
     if rows:
         cols, krylov, lu, diff = np.array(rows).T

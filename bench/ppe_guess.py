@@ -19,23 +19,15 @@ median initial relative residual |b - A x0| / |b| of each. A benchmark, not a te
 """
 from __future__ import annotations
 
-import argparse
 import shutil
-from pathlib import Path
 
 import numpy as np
 
-from _common import header, resumed_copy
+from _common import resumed_from_command_line
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("run_dir", type=Path)
-    ap.add_argument("--time", type=float, default=0.05, help="simulated seconds to run")
-    a = ap.parse_args(argv)
-
-    print(header())
-    sim, t0, scratch = resumed_copy(a.run_dir, a.time, "ppe_guess_")
+    run_dir, sim, t0, scratch = resumed_from_command_line(__doc__.split("\n")[0], "ppe_guess_", argv)
     solver = sim.step.solver
     solve = solver.solve
     history: list[np.ndarray] = []
@@ -63,7 +55,7 @@ def main(argv=None):
 
     solver.solve = counting_solve
     sim.run()
-    print(f"{a.run_dir}: t = {t0:.4g} -> {sim.t:.4g} s, {len(rows)} systems of "
+    print(f"{run_dir}: t = {t0:.4g} -> {sim.t:.4g} s, {len(rows)} systems of "
           f"{sim.particles.n_fluid} unknowns")
     for name in ("last", "zero", "extrapolated", "half"):
         its = [r[name][0] for r in rows]
