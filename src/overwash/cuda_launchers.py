@@ -1,0 +1,47 @@
+"""CUDA launchers of the per-particle bodies: one thread a particle (`cuda.grid(1)`), the body
+the CPU launcher runs, so that the physics exists once (the CPU launchers sit beside the
+bodies; this module is imported only where the CUDA target is wanted, as numba.cuda is).
+
+Each launcher takes the CPU wrapper's arguments, builds the same bundles and launches the
+body's kernel; arrays may be host arrays (copied by numba) or device arrays.
+"""
+from __future__ import annotations
+
+from numba import cuda
+
+from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
+                             predict_bundles)
+
+THREADS = 128  # a block
+
+
+def _blocks(n: int) -> int:
+    return max(1, (n + THREADS - 1) // THREADS)
+
+
+@cuda.jit
+def _effective_viscosity_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        effective_viscosity_at(i, fields, nbrs, prm)
+
+
+@cuda.jit
+def _predict_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        predict_at(i, fields, nbrs, prm)
+
+
+def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
+                        u_max, use_surface_viscosity, nu_eff, div_u):
+    _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
+        pos, vel, surface, offsets, indices, h, kernel_id, vol, nu, dx, u_max,
+        use_surface_viscosity, nu_eff, div_u))
+
+
+def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
+            theta, vel_star, pos_star):
+    _predict_kernel[_blocks(n_fluid), THREADS](n_fluid, *predict_bundles(
+        pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt, theta,
+        vel_star, pos_star))
