@@ -93,3 +93,28 @@ def test_passes_remove_most_of_the_divergence_the_solve_leaves_under_the_surface
     assert rms[1] < 0.75 * rms[0], rms
     assert rms[3] < 0.5 * rms[0], rms
     assert rms[3] < rms[1], rms
+
+
+def test_band_block_is_scipys_sub_matrix_entry_for_entry():
+    """The band's block, built in one pass over its rows, equals A[band][:, band] bit for bit
+    (the LU of the block, and so the passes, do not change with the way it is extracted),
+    also where A's rows do not list their columns in order."""
+    import scipy.sparse as sps
+
+    from overwash.isph.surface_projection import band_block
+
+    rng = np.random.default_rng(1)
+    A = (sps.random(600, 600, density=0.01, random_state=2, format="csr") + sps.eye(600)).tocsr()
+    for i in range(0, 600, 3):
+        a, b = A.indptr[i], A.indptr[i + 1]
+        perm = rng.permutation(b - a)
+        A.indices[a:b] = A.indices[a:b][perm]
+        A.data[a:b] = A.data[a:b][perm]
+    A.has_sorted_indices = False
+    band = np.sort(rng.choice(600, 200, replace=False))
+    ref = A[band][:, band].tocsc()
+    got = band_block(A, band)
+    assert got.format == "csc" and got.shape == ref.shape
+    assert np.array_equal(got.indptr, ref.indptr)
+    assert np.array_equal(got.indices, ref.indices)
+    assert np.array_equal(got.data, ref.data)

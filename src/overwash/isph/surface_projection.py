@@ -21,6 +21,7 @@ only: the recorded pressure is the PPE's.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
@@ -55,6 +56,43 @@ def band_levels(surface, n_fluid, offsets, indices, dwr, rings, level):
         _mark_ring(frontier, level, r, n_fluid, offsets, indices, dwr)
         frontier = np.nonzero(level == r)[0]
     return level
+
+
+@njit(cache=True)
+def _block_rows(indptr, indices, data, rows, where):
+    """CSR of A[rows][:, rows]: where[j] is j's place in rows, or -1; each row's entries in
+    A's order."""
+    count = 0
+    for b in range(len(rows)):
+        i = rows[b]
+        for k in range(indptr[i], indptr[i + 1]):
+            if where[indices[k]] >= 0:
+                count += 1
+    ptr = np.empty(len(rows) + 1, dtype=np.int64)
+    idx = np.empty(count, dtype=np.int32)
+    val = np.empty(count, dtype=np.float64)
+    ptr[0] = 0
+    m = 0
+    for b in range(len(rows)):
+        i = rows[b]
+        for k in range(indptr[i], indptr[i + 1]):
+            c = where[indices[k]]
+            if c >= 0:
+                idx[m] = c
+                val[m] = data[k]
+                m += 1
+        ptr[b + 1] = m
+    return ptr, idx, val
+
+
+def band_block(A, band):
+    """A[band][:, band] (A in CSR) as CSC, entry for entry the matrix that SciPy's fancy
+    indexing gives (tocsc sorts each column by row whatever the order in the rows), in one
+    pass over the band's rows instead of a row and a column selection of all of A."""
+    where = np.full(A.shape[1], -1, dtype=np.int64)
+    where[band] = np.arange(len(band))
+    ptr, idx, val = _block_rows(A.indptr, A.indices, A.data, band, where)
+    return sps.csr_matrix((val, idx, ptr), shape=(len(band), len(band))).tocsc()
 
 
 @njit(parallel=True, cache=True)
@@ -124,7 +162,7 @@ class SurfaceProjection:
         if len(band) == 0:
             return
         reach = np.nonzero(level >= 0)[0]  # rows whose gradient sees the band
-        block = A[band][:, band].tocsc().astype(np.float64)
+        block = band_block(A, band)
         pinned = np.diff(A.indptr)[band] == 1  # rows pinned to a value (no fluid neighbours)
         try:
             lu = spla.splu(block)
