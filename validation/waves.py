@@ -1,6 +1,7 @@
 """Validate the wave basin against piston wave-maker theory (paper Sections 2 and 4.1).
 
-Runs the four wave cases of cases/ (T = 1.2 and 1.5 s at S = 0.1 m and at S = 0.01 m) and
+Runs the four wave cases of cases/ (T = 1.2 and 1.5 s at S = 0.1 m in the paper's basin, and at
+S = 0.01 m in that basin with its flat part lengthened from 5 m to 8 m) and
 measures, from the gauge records,
   A  = half the mean crest-to-trough height, per gauge, over whole periods in a window that
        starts after the wave front (group velocity) plus a transient and ends before waves
@@ -148,8 +149,10 @@ def main(argv=None):
         (a.out / f"{name}.json").write_text(json.dumps(res, indent=1, default=float))
 
     print()
-    print(f"dx = {rows[0]['dx'] if rows else a.dx} m; gauges at x = {GAUGES} m; lambda_phase from the gauges, lambda_3.5T from "
+    print(f"dx = {rows[0]['dx'] if rows else a.dx} m; lambda_phase from the gauges, lambda_3.5T from "
           "the profile at t = 3.5 T")
+    for r in rows:
+        print(f"{r['name']}: gauges at x = {r['gauges']} m, beach toe at x = {r['beach_toe']:g} m")
     hdr = ("case", "lam_phase", "lam_3.5T", "lam_lin", "lam_NL(H)", "lam_paper", "A", "A_1st",
            "A_lin", "A_lin+visc", "A_paper", "err_lam", "err_A", "err_A_visc", "err_A_1st",
            "err_A_1st_visc")

@@ -4,8 +4,9 @@ Two families:
 
 - still water (cases still_water): hydrostatic pressure at the bottom and its gradient, a
   quiet tank (largest speed), no particle lost;
-- waves (the paper's basin, small stroke S = 0.01 m): amplitude A and wavelength lambda at the
-  gauges against linear piston wave-maker theory (Eqs. 4-5).
+- waves (small stroke S = 0.01 m, in the paper's basin with its flat part lengthened from 5 m
+  to 8 m): amplitude A and wavelength lambda at the gauges against linear piston wave-maker
+  theory (Eqs. 4-5).
 
 `overwash validate` runs them at the documented resolution (dx = 0.02 m for still water,
 dx = 0.01 m for the waves, about an hour here); `--quick` runs the same checks at dx = 0.05 m
@@ -24,13 +25,23 @@ from pathlib import Path
 import numpy as np
 
 DEPTH = 1.0
-BEACH_TOE = 5.0
-GAUGES = [1.0, 1.5, 2.0, 2.5]  # measuring gauges: clear of the paddle's evanescent modes
+BEACH_TOE = 5.0  # the paper's basin
+# Measuring gauges: from 1 m (one depth) on, clear of the paddle's evanescent modes. In the
+# paper's basin a reflection from the beach toe can reach x = 2.5 m before one whole period of
+# the T = 1.5 s wave has passed it after the front; the small-amplitude cases lengthen the flat
+# part to 8 m so that three or more whole periods pass six gauges over 2.5 m (λ/dλ from the
+# phase slope over 0.75 λ instead of 0.45 λ, over three periods instead of one).
+GAUGES = [1.0, 1.5, 2.0, 2.5]
+GAUGES_LONG = [1.0, 1.5, 2.0, 2.5, 3.0, 3.5]
 WAVE_CASES = {
-    "wave_T1.2": dict(period=1.2, stroke=0.1, paper=(2.35, 0.187)),
-    "wave_T1.5": dict(period=1.5, stroke=0.1, paper=(3.38, 0.159)),
-    "wave_T1.2_small": dict(period=1.2, stroke=0.01, paper=None),
-    "wave_T1.5_small": dict(period=1.5, stroke=0.01, paper=None),
+    "wave_T1.2": dict(period=1.2, stroke=0.1, paper=(2.35, 0.187), beach_toe=BEACH_TOE,
+                      gauges=GAUGES, stop_at_window_end=False),
+    "wave_T1.5": dict(period=1.5, stroke=0.1, paper=(3.38, 0.159), beach_toe=BEACH_TOE,
+                      gauges=GAUGES, stop_at_window_end=False),
+    "wave_T1.2_small": dict(period=1.2, stroke=0.01, paper=None, beach_toe=8.0,
+                            gauges=GAUGES_LONG, stop_at_window_end=True),
+    "wave_T1.5_small": dict(period=1.5, stroke=0.01, paper=None, beach_toe=8.0,
+                            gauges=GAUGES_LONG, stop_at_window_end=True),
 }
 
 
@@ -248,28 +259,39 @@ def inside_tank(p, length: float) -> int:
     return int(((x > -0.01) & (x < length + 0.01) & (y > -0.01)).sum())
 
 
-def window(period, cg, x_first, x_last, transient_periods, end):
+def window(period, cg, x_first, x_last, transient_periods, end, beach_toe=BEACH_TOE):
     """Whole periods after the wave front (c_g) plus a transient has passed the farthest gauge
-    and before a reflection from the beach toe could return to the nearest one."""
+    and before a reflection from the beach toe could return to it."""
     t0 = x_last / cg + transient_periods * period
-    t1 = (2 * BEACH_TOE - x_last) / cg
-    t1 = min(t1, (2 * BEACH_TOE - x_first) / cg, end)
+    t1 = (2 * beach_toe - x_last) / cg
+    t1 = min(t1, (2 * beach_toe - x_first) / cg, end)
     n = int(np.floor((t1 - t0) / period))
     if n < 1:
         return t0, t0 + period, 1
     return t1 - n * period, t1, n
 
 
-def wave_end_time(period: float, max_end_periods: float | None = None,
-                  stop_at_window_end: bool = False) -> float:
+def beach_toe(case) -> float:
+    """x of the beach toe: the last vertex of the case's wall polylines at the bottom (y = 0)."""
+    xs = [x for w in case.geometry.wall for x, y in w.polyline if abs(y) < 1e-12]
+    return float(max(xs))
+
+
+def wave_end_time(name: str, max_end_periods: float | None = None,
+                  stop_at_window_end: bool | None = None) -> float:
     """Until a reflection from the beach toe could reach the nearest gauge (the waves run on
     to the beach and break there), or with stop_at_window_end only until the measuring window
-    ends (it could reach the farthest one); at least to t = 3.5 T, the profile's time."""
+    ends (it could reach the farthest one; default: the case's own choice, WAVE_CASES); at
+    least to t = 3.5 T, the profile's time."""
     from .theory import group_velocity
 
+    spec = WAVE_CASES[name]
+    period = spec["period"]
+    if stop_at_window_end is None:
+        stop_at_window_end = spec["stop_at_window_end"]
     cg = group_velocity(period, DEPTH)
-    x = GAUGES[-1] if stop_at_window_end else GAUGES[0]
-    t_end = max((2 * BEACH_TOE - x) / cg + 0.05, 3.5 * period + 0.05)
+    x = spec["gauges"][-1] if stop_at_window_end else spec["gauges"][0]
+    t_end = max((2 * spec["beach_toe"] - x) / cg + 0.05, 3.5 * period + 0.05)
     if max_end_periods is not None:
         t_end = min(t_end, max(max_end_periods, 3.5) * period + 0.05)
     return t_end
@@ -278,7 +300,7 @@ def wave_end_time(period: float, max_end_periods: float | None = None,
 def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
                   max_end_periods: float | None = None, case_file: Path | None = None,
                   viscosity: float | None = None, overrides: dict | None = None,
-                  stop_at_window_end: bool = False) -> dict:
+                  stop_at_window_end: bool | None = None) -> dict:
     """Run one wave case into out/name; snapshots every T/2 (so t = 3.5 T is one of them).
     viscosity: fluid.viscosity for the run (default: the case's, the paper's 1e-3);
     overrides: further case settings, dotted key -> value; stop_at_window_end: see
@@ -288,8 +310,9 @@ def simulate_wave(name: str, dx: float, out: Path, max_dt: float = 5e-3,
 
     T = WAVE_CASES[name]["period"]
     ov = {"resolution.dx": dx,
-          "time.end_time": wave_end_time(T, max_end_periods, stop_at_window_end),
-          "time.max_dt": max_dt, "output.gauges": GAUGES, "output.snapshot_interval": T / 2}
+          "time.end_time": wave_end_time(name, max_end_periods, stop_at_window_end),
+          "time.max_dt": max_dt, "output.gauges": WAVE_CASES[name]["gauges"],
+          "output.snapshot_interval": T / 2}
     if viscosity is not None:
         ov["fluid.viscosity"] = viscosity
     ov.update(overrides or {})
@@ -331,7 +354,8 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
         eta = ds["eta"].values
         xs_g = ds["gauge_x"].values
     cg = group_velocity(T, DEPTH)
-    w0, w1, nper = window(T, cg, xs_g[0], xs_g[-1], transient, t[-1])
+    toe = beach_toe(case)
+    w0, w1, nper = window(T, cg, xs_g[0], xs_g[-1], transient, t[-1], toe)
     amps = [crest_to_trough_amplitude(t, eta[:, g], T, w0, w1) for g in range(len(xs_g))]
     harm = [harmonic_fit(t, eta[:, g], T, w0, w1, trend=True)[0] for g in range(len(xs_g))]
     # the second harmonic, which linear theory leaves out: a piston makes a free one beside
@@ -348,6 +372,7 @@ def analyse_wave(name: str, run_dir: Path, transient: float = 1.5):
                amplitudes=amps, A=float(np.mean(amps)), A_harmonic=float(np.mean(harm)),
                first_harmonic=harm, second_harmonic=harm2,
                lam_phase=lam_phase, lam_profile=lam_profile, t_profile=ts,
+               beach_toe=toe, gauges=[float(x) for x in xs_g],
                lam_linear=wavelength(T, DEPTH), A_linear=piston_amplitude(T, DEPTH, spec["stroke"]))
     res["err_lam"] = res["lam_phase"] / res["lam_linear"] - 1
     res["err_A"] = res["A"] / res["A_linear"] - 1
@@ -380,9 +405,9 @@ def run_validation(out: Path, quick: bool = False, log=print) -> list[Check]:
     log(f"still water: dx = {s.still_dx} m, {s.still_end} s ...")
     checks += still_water_checks(still_water(s.still_dx, s.still_end, out / "still_water"), s)
     for name in s.wave_cases:
-        t_end = wave_end_time(WAVE_CASES[name]["period"], stop_at_window_end=s.stop_at_window_end)
+        t_end = wave_end_time(name, stop_at_window_end=s.stop_at_window_end or None)
         log(f"{name}: dx = {s.wave_dx} m, to t = {t_end:.2f} s ...")
-        simulate_wave(name, s.wave_dx, out, stop_at_window_end=s.stop_at_window_end)
+        simulate_wave(name, s.wave_dx, out, stop_at_window_end=s.stop_at_window_end or None)
         res, _, _ = analyse_wave(name, out / name)
         checks += wave_checks(res, s)
     log(f"({time.perf_counter() - t0:.0f} s)")
