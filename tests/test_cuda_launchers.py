@@ -14,7 +14,7 @@ SCRIPT = textwrap.dedent("""
     import numpy as np
     from overwash.neighbours import CellGrid
     from overwash.kernels import KERNEL_IDS
-    from overwash.isph import predictor as cpu
+    from overwash.isph import predictor as cpu, free_surface as cpu_fs
     from overwash import cuda_launchers as gpu
 
     rng = np.random.default_rng(7)
@@ -28,18 +28,25 @@ SCRIPT = textwrap.dedent("""
     kid, vol, nu = KERNEL_IDS["sinc5"], dx * dx, 1e-3
     worst = 0.0
     out = {}
-    for name, mod in (("cpu", cpu), ("gpu", gpu)):
+    for name, mod, fs in (("cpu", cpu, cpu_fs), ("gpu", gpu, gpu)):
         nu_eff, div_u = np.zeros(n), np.zeros(n)
         mod.effective_viscosity(pos, vel, surface, nf, nb.offsets, nb.indices, h, kid, vol, nu,
                                 dx, 1.5, True, nu_eff, div_u)
         vs, ps = np.zeros((n, 2)), np.zeros((n, 2))
         mod.predict(pos, vel, nf, nb.offsets, nb.indices, h, kid, vol, nu, nu_eff, 0.0, -9.81,
                     1e-3, 0.5, vs, ps)
-        out[name] = (nu_eff, div_u, vs, ps)
+        sf = [np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 2)), surface.copy(),
+              np.zeros((n, 4)), np.zeros(nb.n_pairs, dtype=np.float32), np.zeros(n)]
+        fs.surface_pass(ps, vs, nf, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, 0, 1.5,
+                        *sf)
+        out[name] = (nu_eff, div_u, vs, ps, *sf)
     for a, b in zip(out["cpu"], out["gpu"]):
         worst = max(worst, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
     assert (out["cpu"][0][:nf] > nu).any(), "no surface viscosity: the test would see nothing"
     assert np.all(out["gpu"][2][nf:] == 0.0), "the guard let threads past n_fluid"
+    sf_cpu = out["cpu"][4:]
+    assert 0 < int(sf_cpu[4][:nf].sum()) < nf, "no surface and no interior: a weak comparison"
+    assert (sf_cpu[5][:nf, 0] == 1.0).any() and (sf_cpu[5][:nf, 0] != 1.0).any(), "corrections"
     print(f"worst={worst:.3e}")
 """)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from numba import cuda
 
+from .isph.free_surface import surface_at, surface_bundles
 from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
                              predict_bundles)
 
@@ -33,6 +34,13 @@ def _predict_kernel(n, fields, nbrs, prm):
         predict_at(i, fields, nbrs, prm)
 
 
+@cuda.jit
+def _surface_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        surface_at(i, fields, nbrs, prm)
+
+
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
@@ -45,3 +53,11 @@ def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, 
     _predict_kernel[_blocks(n_fluid), THREADS](n_fluid, *predict_bundles(
         pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt, theta,
         vel_star, pos_star))
+
+
+def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion,
+                 threshold, div_u, rho_star, div_r, normal, surface, correction, dwr,
+                 kernel_density):
+    _surface_kernel[_blocks(n_fluid), THREADS](n_fluid, *surface_bundles(
+        pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion, threshold,
+        div_u, rho_star, div_r, normal, surface, correction, dwr, kernel_density))
