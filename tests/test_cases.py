@@ -32,15 +32,22 @@ def test_paper_basin(period: float, small: bool):
     assert pd.x == 0 and pd.bottom == 0 and pd.top == 1.6 and pd.motion == "sinusoidal"
     assert pd.period == period and pd.stroke == (0.01 if small else 0.1)
     assert case.resolution.dx == 0.01 and case.fluid.viscosity == 1e-3
-    assert math.isclose(case.time.end_time, 6 * period)
     assert math.isclose(case.output.snapshot_interval, period / 4)
-    assert case.output.gauges == [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
     assert case.output.pressure_probes == [(2.0, 0.0), (4.0, 0.0)]
     # The wall starts behind the paddle (whose face moves over [0, 2S]) and the beach slope
-    # is 1.6 / 4.
+    # is 1.6 / 4, from x = 5 m in the paper's basin and from 8 m in the small-amplitude cases'
+    # (their gauges to x = 3.5 m, their end when a reflection from the toe could reach it).
     (wall,) = case.geometry.wall
     assert wall.polyline[0][0] < 0 and wall.solid_side == "right"
-    assert (5.0, 0.0) in wall.polyline and (9.0, 1.6) in wall.polyline
+    toe = 8.0 if small else 5.0
+    assert (toe, 0.0) in wall.polyline and (toe + 4.0, 1.6) in wall.polyline
+    if small:
+        assert case.output.gauges == [1.0, 1.5, 2.0, 2.5, 3.0, 3.5]
+        from overwash.validate import wave_end_time
+        assert abs(case.time.end_time - wave_end_time(case.name)) < 0.1
+    else:
+        assert math.isclose(case.time.end_time, 6 * period)
+        assert case.output.gauges == [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
 
 
 def _right_normal(a, b):

@@ -18,8 +18,8 @@ DX = 0.05
 
 @pytest.fixture(scope="module")
 def basin():
-    # the wave basin: floor, a 22 degree beach, an end wall; coarse
-    case = load_case(CASES / "wave_T1.2_small.toml", overrides={"resolution.dx": DX})
+    # the paper's wave basin: floor, a 22 degree beach from x = 5 m, an end wall; coarse
+    case = load_case(CASES / "wave_T1.2.toml", overrides={"resolution.dx": DX})
     return case, build_particles(case)
 
 

@@ -14,7 +14,7 @@ SCRIPT = textwrap.dedent("""
     import numpy as np
     from overwash.neighbours import CellGrid
     from overwash.kernels import KERNEL_IDS
-    from overwash.isph import predictor as cpu, free_surface as cpu_fs
+    from overwash.isph import predictor as cpu, free_surface as cpu_fs, corrector as cpu_co
     from overwash import cuda_launchers as gpu
 
     rng = np.random.default_rng(7)
@@ -28,7 +28,11 @@ SCRIPT = textwrap.dedent("""
     kid, vol, nu = KERNEL_IDS["sinc5"], dx * dx, 1e-3
     worst = 0.0
     out = {}
-    for name, mod, fs in (("cpu", cpu, cpu_fs), ("gpu", gpu, gpu)):
+    pressure = 1000.0 * 9.81 * (0.2 - pos[:, 1]) + rng.normal(0, 5.0, n)
+    wall_acc = rng.normal(0, 0.1, (n, 2))
+    wall_normal = np.tile([0.0, 1.0], (n, 1))
+    wall_depth = np.where(np.arange(n) % 2 == 0, 0.3 * dx, -1.0)
+    for name, mod, fs, co in (("cpu", cpu, cpu_fs, cpu_co), ("gpu", gpu, gpu, gpu)):
         nu_eff, div_u = np.zeros(n), np.zeros(n)
         mod.effective_viscosity(pos, vel, surface, nf, nb.offsets, nb.indices, h, kid, vol, nu,
                                 dx, 1.5, True, nu_eff, div_u)
@@ -39,7 +43,26 @@ SCRIPT = textwrap.dedent("""
               np.zeros((n, 4)), np.zeros(nb.n_pairs, dtype=np.float32), np.zeros(n)]
         fs.surface_pass(ps, vs, nf, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, 0, 1.5,
                         *sf)
-        out[name] = (nu_eff, div_u, vs, ps, *sf)
+        corr, rho_star, dwr = sf[5], sf[1], sf[6]
+        acc = np.zeros((n, 2))
+        co.pressure_acceleration(ps, pressure, nf, nb.offsets, nb.indices, dwr, h, kid, vol * 1000,
+                                 rho_star, 1000.0, 0.0, -9.81, wall_acc, 2, corr, acc)
+        rows = np.arange(0, nf, 3)
+        co.add_pressure_acceleration(rows, ps, pressure, nf, nb.offsets, nb.indices, dwr,
+                                     vol * 1000, rho_star, 1000.0, 0.0, 0.0, wall_acc, 2, corr,
+                                     acc)
+        co.hydrostatic_acceleration(ps, nf, nb.offsets, nb.indices, h, kid, vol, 0.0, -9.81, corr,
+                                    acc)
+        p2, v2 = pos.copy(), vel.copy()
+        co.correct(p2, v2, vs, acc, nf, 1e-3)
+        p2[:nf] += rng.normal(0, 0.3 * dx, (nf, 2)) if name == "cpu" else 0.0
+        out[name] = (nu_eff, div_u, vs, ps, *sf, acc, p2, v2)
+    # wall_contact on the same (jittered) positions for both
+    p3 = out["cpu"][-2].copy()
+    for name, co in (("cpu", cpu_co), ("gpu", gpu)):
+        pw, vw = p3.copy(), out["cpu"][-1].copy()
+        co.wall_contact(pw, vw, nf, nb.offsets, nb.indices, dx, wall_normal, wall_depth)
+        out[name] = out[name][:-2] + (pw, vw)
     for a, b in zip(out["cpu"], out["gpu"]):
         worst = max(worst, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
     assert (out["cpu"][0][:nf] > nu).any(), "no surface viscosity: the test would see nothing"
@@ -47,6 +70,8 @@ SCRIPT = textwrap.dedent("""
     sf_cpu = out["cpu"][4:]
     assert 0 < int(sf_cpu[4][:nf].sum()) < nf, "no surface and no interior: a weak comparison"
     assert (sf_cpu[5][:nf, 0] == 1.0).any() and (sf_cpu[5][:nf, 0] != 1.0).any(), "corrections"
+    moved = np.abs(out["cpu"][-2] - p3).max(axis=1) > 0
+    assert moved[:nf].any(), "wall contact moved no particle: a weak comparison"
     print(f"worst={worst:.3e}")
 """)
 

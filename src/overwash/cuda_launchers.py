@@ -9,6 +9,10 @@ from __future__ import annotations
 
 from numba import cuda
 
+from .isph.corrector import (add_pressure_acceleration_at, correct_at, correct_bundles,
+                             hydrostatic_acceleration_at, hydrostatic_acceleration_bundles,
+                             pressure_acceleration_bundles, set_pressure_acceleration_at,
+                             wall_contact_at, wall_contact_bundles)
 from .isph.free_surface import surface_at, surface_bundles
 from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
                              predict_bundles)
@@ -41,6 +45,41 @@ def _surface_kernel(n, fields, nbrs, prm):
         surface_at(i, fields, nbrs, prm)
 
 
+@cuda.jit
+def _pressure_acceleration_kernel(n, fields, nbrs, prm, acc):
+    i = cuda.grid(1)
+    if i < n:
+        set_pressure_acceleration_at(i, fields, nbrs, prm, acc)
+
+
+@cuda.jit
+def _add_pressure_acceleration_kernel(rows, fields, nbrs, prm, acc):
+    b = cuda.grid(1)
+    if b < rows.shape[0]:
+        add_pressure_acceleration_at(rows[b], fields, nbrs, prm, acc)
+
+
+@cuda.jit
+def _hydrostatic_acceleration_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        hydrostatic_acceleration_at(i, fields, nbrs, prm)
+
+
+@cuda.jit
+def _correct_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        correct_at(i, fields, nbrs, prm)
+
+
+@cuda.jit
+def _wall_contact_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        wall_contact_at(i, fields, nbrs, prm)
+
+
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
@@ -61,3 +100,36 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
     _surface_kernel[_blocks(n_fluid), THREADS](n_fluid, *surface_bundles(
         pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion, threshold,
         div_u, rho_star, div_r, normal, surface, correction, dwr, kernel_density))
+
+
+def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h, kernel_id, mass,
+                          rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
+    _pressure_acceleration_kernel[_blocks(n_fluid), THREADS](
+        n_fluid, *pressure_acceleration_bundles(pos_star, pressure, n_fluid, offsets, indices,
+                                                dwr, mass, rho_star, rho0, gx, gy, wall_acc,
+                                                gradient_form, correction), acc)
+
+
+def add_pressure_acceleration(rows, pos_star, pressure, n_fluid, offsets, indices, dwr, mass,
+                              rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
+    _add_pressure_acceleration_kernel[_blocks(len(rows)), THREADS](
+        rows, *pressure_acceleration_bundles(pos_star, pressure, n_fluid, offsets, indices, dwr,
+                                             mass, rho_star, rho0, gx, gy, wall_acc,
+                                             gradient_form, correction), acc)
+
+
+def hydrostatic_acceleration(pos_star, n_fluid, offsets, indices, h, kernel_id, vol, gx, gy,
+                             correction, acc):
+    _hydrostatic_acceleration_kernel[_blocks(n_fluid), THREADS](
+        n_fluid, *hydrostatic_acceleration_bundles(pos_star, offsets, indices, h, kernel_id, vol,
+                                                   gx, gy, correction, acc))
+
+
+def correct(pos, vel, vel_star, acc, n_fluid, dt):
+    _correct_kernel[_blocks(n_fluid), THREADS](n_fluid, *correct_bundles(pos, vel, vel_star,
+                                                                          acc, dt))
+
+
+def wall_contact(pos, vel, n_fluid, offsets, indices, dx, wall_normal, wall_depth):
+    _wall_contact_kernel[_blocks(n_fluid), THREADS](n_fluid, *wall_contact_bundles(
+        pos, vel, n_fluid, offsets, indices, dx, wall_normal, wall_depth))

@@ -25,7 +25,7 @@ import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from numba import njit, prange
 
-from .corrector import pressure_acceleration_at
+from .corrector import add_pressure_acceleration
 from .pairs import divergence_pair
 
 OUTSIDE = -1
@@ -122,19 +122,6 @@ def _band_divergence(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_flui
         out[b] = d
 
 
-@njit(parallel=True, cache=True)
-def _add_gradient(rows, pos_star, delta, n_fluid, offsets, indices, dwr, mass, rho_star, rho0,
-                  no_jump, gradient_form, correction, acc):
-    """acc -= G delta / rho on the given rows; walls mirror delta with no jump."""
-    for b in prange(len(rows)):
-        i = rows[b]
-        ax, ay = pressure_acceleration_at(i, pos_star, delta, n_fluid, offsets, indices, dwr,
-                                          mass, rho_star, rho0, 0.0, 0.0, no_jump,
-                                          gradient_form, correction)
-        acc[i, 0] += ax
-        acc[i, 1] += ay
-
-
 class SurfaceProjection:
     """The passes of one run; `apply` is called once per step, after the pressure solve."""
 
@@ -178,5 +165,8 @@ class SurfaceProjection:
             rhs = -d / dt
             rhs[pinned] = 0.0
             delta[band] = lu.solve(rhs)
-            _add_gradient(reach, pos_star, delta, n_fluid, nbrs.offsets, nbrs.indices, dwr,
-                          mass, rho_star, rho0, self._no_jump, gradient_form, correction, acc)
+            # acc -= G delta / rho on the rows whose gradient sees the band; walls mirror delta
+            # with no jump
+            add_pressure_acceleration(reach, pos_star, delta, n_fluid, nbrs.offsets,
+                                      nbrs.indices, dwr, mass, rho_star, rho0, 0.0, 0.0,
+                                      self._no_jump, gradient_form, correction, acc)
