@@ -15,6 +15,7 @@ SCRIPT = textwrap.dedent("""
     from overwash.neighbours import CellGrid
     from overwash.kernels import KERNEL_IDS
     from overwash.isph import predictor as cpu, free_surface as cpu_fs, corrector as cpu_co
+    from overwash.isph import shifting as cpu_sh
     from overwash import cuda_launchers as gpu
 
     rng = np.random.default_rng(7)
@@ -63,6 +64,15 @@ SCRIPT = textwrap.dedent("""
         pw, vw = p3.copy(), out["cpu"][-1].copy()
         co.wall_contact(pw, vw, nf, nb.offsets, nb.indices, dx, wall_normal, wall_depth)
         out[name] = out[name][:-2] + (pw, vw)
+    for name, sh in (("cpu", cpu_sh), ("gpu", gpu)):
+        _, _, vs, ps, div_u, rho_star, div_r, normal, surf, corr = out["cpu"][:10]
+        res = []
+        for law, taylor in ((0, True), (1, False)):
+            so, dv = np.zeros((n, 2)), np.zeros((n, 2))
+            sh.shift(ps, vs, nf, nb.offsets, nb.indices, h, kid, vol, dx, law, 0.5, 1e-3, div_r,
+                     surf, normal, corr, taylor, so, dv, 0.3 * h * h)
+            res += [so, dv]
+        out[name] = out[name] + tuple(res)
     for a, b in zip(out["cpu"], out["gpu"]):
         worst = max(worst, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
     assert (out["cpu"][0][:nf] > nu).any(), "no surface viscosity: the test would see nothing"
@@ -72,6 +82,7 @@ SCRIPT = textwrap.dedent("""
     assert (sf_cpu[5][:nf, 0] == 1.0).any() and (sf_cpu[5][:nf, 0] != 1.0).any(), "corrections"
     moved = np.abs(out["cpu"][-2] - p3).max(axis=1) > 0
     assert moved[:nf].any(), "wall contact moved no particle: a weak comparison"
+    assert (np.abs(out["cpu"][-4]) > 0).any() and (np.abs(out["cpu"][-3]) > 0).any(), "no shift"
     print(f"worst={worst:.3e}")
 """)
 

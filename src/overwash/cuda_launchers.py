@@ -14,6 +14,7 @@ from .isph.corrector import (add_pressure_acceleration_at, correct_at, correct_b
                              pressure_acceleration_bundles, set_pressure_acceleration_at,
                              wall_contact_at, wall_contact_bundles)
 from .isph.free_surface import surface_at, surface_bundles
+from .isph.shifting import shift_at, shift_bundles
 from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
                              predict_bundles)
 
@@ -80,6 +81,13 @@ def _wall_contact_kernel(n, fields, nbrs, prm):
         wall_contact_at(i, fields, nbrs, prm)
 
 
+@cuda.jit
+def _shift_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        shift_at(i, fields, nbrs, prm)
+
+
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
@@ -133,3 +141,10 @@ def correct(pos, vel, vel_star, acc, n_fluid, dt):
 def wall_contact(pos, vel, n_fluid, offsets, indices, dx, wall_normal, wall_depth):
     _wall_contact_kernel[_blocks(n_fluid), THREADS](n_fluid, *wall_contact_bundles(
         pos, vel, n_fluid, offsets, indices, dx, wall_normal, wall_depth))
+
+
+def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
+          div_r, surface, normal, correction, taylor, shift_out, dvel_out, d_max=float("inf")):
+    _shift_kernel[_blocks(n_fluid), THREADS](n_fluid, *shift_bundles(
+        pos, vel, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt, div_r, surface,
+        normal, correction, taylor, shift_out, dvel_out, d_max))

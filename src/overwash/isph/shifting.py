@@ -22,6 +22,7 @@ from functools import lru_cache
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
 from ..kernels import SUPPORT, kernel_w, kernel_w_dwr
 
@@ -83,82 +84,106 @@ def max_stable_diffusivity(kernel_id: int, h_factor: float, dx: float) -> float:
     return STABILITY_FACTOR * dx * dx / lattice_mu_max(kernel_id, round(float(h_factor), 12))
 
 
-@njit(parallel=True, cache=True)
-def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
-          div_r, surface, normal, correction, taylor, shift_out, dvel_out, d_max=np.inf):
-    """Shift of each fluid particle into shift_out and, with `taylor`, the change of its
+@register_jitable
+def shift_at(i, fields, nbrs, prm):
+    """The shift of fluid particle i into shift_out and, with `taylor`, the change of its
     velocity that carries the velocity field along (u(r + dr) = u + dr . grad u) into dvel_out.
 
-    Without that correction a shifted particle keeps the velocity of the place it left, which
-    diffuses momentum wherever shifting acts (everywhere in a wave). grad u is the
-    kernel-gradient-corrected difference form (exact for linear fields).
+    fields (pos, vel, div_r, surface, normal, correction | shift_out, dvel_out written),
+    nbrs (offsets, indices), prm (h, kernel_id, vol, dx, law, coefficient, dt, taylor, d_max,
+    1 / W(dx)). Without the velocity change a shifted particle keeps the velocity of the place
+    it left, which diffuses momentum wherever shifting acts (everywhere in a wave). grad u is
+    the kernel-gradient-corrected difference form (exact for linear fields). Positions are
+    updated by the caller after all shifts are known (no race).
     """
-    inv_w_dx = 1.0 / kernel_w(dx, h, kernel_id)
-    for i in prange(n_fluid):
-        if law == LIND:
-            D = coefficient * h * h
-        else:
-            D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-        D = min(D, d_max)
-        shift_out[i, 0] = 0.0
-        shift_out[i, 1] = 0.0
-        dvel_out[i, 0] = 0.0
-        dvel_out[i, 1] = 0.0
-        if div_r[i] < 1.0:
+    pos, vel, div_r, surface, normal, correction, shift_out, dvel_out = fields
+    offsets, indices = nbrs
+    h, kernel_id, vol, dx, law, coefficient, dt, taylor, d_max, inv_w_dx = prm
+    if law == LIND:
+        D = coefficient * h * h
+    else:
+        D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+    D = min(D, d_max)
+    shift_out[i, 0] = 0.0
+    shift_out[i, 1] = 0.0
+    dvel_out[i, 0] = 0.0
+    dvel_out[i, 1] = 0.0
+    if div_r[i] < 1.0:
+        return
+    gx = 0.0
+    gy = 0.0
+    uxx = 0.0
+    uxy = 0.0
+    uyx = 0.0
+    uyy = 0.0
+    for k in range(offsets[i], offsets[i + 1]):
+        j = indices[k]
+        rx = pos[i, 0] - pos[j, 0]
+        ry = pos[i, 1] - pos[j, 1]
+        r2 = rx * rx + ry * ry
+        if r2 <= 0.0:
             continue
-        gx = 0.0
-        gy = 0.0
-        uxx = 0.0
-        uxy = 0.0
-        uyx = 0.0
-        uyy = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            rx = pos[i, 0] - pos[j, 0]
-            ry = pos[i, 1] - pos[j, 1]
-            r2 = rx * rx + ry * ry
-            if r2 <= 0.0:
-                continue
-            w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
-            f = 1.0 + R_ANTICLUMP * (w * inv_w_dx) ** N_ANTICLUMP
-            gx += vol * f * dw * rx
-            gy += vol * f * dw * ry
-            if taylor:
-                dwx = vol * dw * rx
-                dwy = vol * dw * ry
-                dux = vel[j, 0] - vel[i, 0]
-                duy = vel[j, 1] - vel[i, 1]
-                uxx += dux * dwx
-                uxy += dux * dwy
-                uyx += duy * dwx
-                uyy += duy * dwy
-        sx = -D * gx
-        sy = -D * gy
-        if surface[i] == 1 or div_r[i] < SURFACE_BAND:
-            nn = math.sqrt(normal[i, 0] ** 2 + normal[i, 1] ** 2)
-            if nn > 0.0:
-                nx = normal[i, 0] / nn
-                ny = normal[i, 1] / nn
-                sn = sx * nx + sy * ny
-                sx -= sn * nx
-                sy -= sn * ny
-        mag = math.sqrt(sx * sx + sy * sy)
-        cap = MAX_SHIFT * dx
-        if mag > cap:
-            sx *= cap / mag
-            sy *= cap / mag
-        shift_out[i, 0] = sx
-        shift_out[i, 1] = sy
+        w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
+        f = 1.0 + R_ANTICLUMP * (w * inv_w_dx) ** N_ANTICLUMP
+        gx += vol * f * dw * rx
+        gy += vol * f * dw * ry
         if taylor:
-            # grad u corrected: (grad u)_a,b = sum_c G_a,c C_c,b with C the correction matrix
-            c0 = correction[i, 0]
-            c1 = correction[i, 1]
-            c2 = correction[i, 2]
-            c3 = correction[i, 3]
-            gxx = c0 * uxx + c2 * uxy
-            gxy = c1 * uxx + c3 * uxy
-            gyx = c0 * uyx + c2 * uyy
-            gyy = c1 * uyx + c3 * uyy
-            dvel_out[i, 0] = gxx * sx + gxy * sy
-            dvel_out[i, 1] = gyx * sx + gyy * sy
-        # positions are updated by the caller after all shifts are known (no race)
+            dwx = vol * dw * rx
+            dwy = vol * dw * ry
+            dux = vel[j, 0] - vel[i, 0]
+            duy = vel[j, 1] - vel[i, 1]
+            uxx += dux * dwx
+            uxy += dux * dwy
+            uyx += duy * dwx
+            uyy += duy * dwy
+    sx = -D * gx
+    sy = -D * gy
+    if surface[i] == 1 or div_r[i] < SURFACE_BAND:
+        nn = math.sqrt(normal[i, 0] ** 2 + normal[i, 1] ** 2)
+        if nn > 0.0:
+            nx = normal[i, 0] / nn
+            ny = normal[i, 1] / nn
+            sn = sx * nx + sy * ny
+            sx -= sn * nx
+            sy -= sn * ny
+    mag = math.sqrt(sx * sx + sy * sy)
+    cap = MAX_SHIFT * dx
+    if mag > cap:
+        sx *= cap / mag
+        sy *= cap / mag
+    shift_out[i, 0] = sx
+    shift_out[i, 1] = sy
+    if taylor:
+        # grad u corrected: (grad u)_a,b = sum_c G_a,c C_c,b with C the correction matrix
+        c0 = correction[i, 0]
+        c1 = correction[i, 1]
+        c2 = correction[i, 2]
+        c3 = correction[i, 3]
+        gxx = c0 * uxx + c2 * uxy
+        gxy = c1 * uxx + c3 * uxy
+        gyx = c0 * uyx + c2 * uyy
+        gyy = c1 * uyx + c3 * uyy
+        dvel_out[i, 0] = gxx * sx + gxy * sy
+        dvel_out[i, 1] = gyx * sx + gyy * sy
+
+
+def shift_bundles(pos, vel, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt, div_r,
+                  surface, normal, correction, taylor, shift_out, dvel_out, d_max):
+    return ((pos, vel, div_r, surface, normal, correction, shift_out, dvel_out),
+            (offsets, indices),
+            (float(h), int(kernel_id), float(vol), float(dx), int(law), float(coefficient),
+             float(dt), bool(taylor), float(d_max), 1.0 / kernel_w(dx, h, kernel_id)))
+
+
+@njit(parallel=True, cache=True)
+def _shift_cpu(n, fields, nbrs, prm):
+    for i in prange(n):
+        shift_at(i, fields, nbrs, prm)
+
+
+def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
+          div_r, surface, normal, correction, taylor, shift_out, dvel_out, d_max=np.inf):
+    """shift_at on every fluid particle, on the CPU."""
+    _shift_cpu(n_fluid, *shift_bundles(pos, vel, offsets, indices, h, kernel_id, vol, dx, law,
+                                       coefficient, dt, div_r, surface, normal, correction,
+                                       taylor, shift_out, dvel_out, d_max))
