@@ -15,7 +15,7 @@ SCRIPT = textwrap.dedent("""
     from overwash.neighbours import CellGrid
     from overwash.kernels import KERNEL_IDS
     from overwash.isph import predictor as cpu, free_surface as cpu_fs, corrector as cpu_co
-    from overwash.isph import shifting as cpu_sh
+    from overwash.isph import shifting as cpu_sh, surface_projection as cpu_sp
     from overwash import cuda_launchers as gpu
 
     rng = np.random.default_rng(7)
@@ -73,6 +73,16 @@ SCRIPT = textwrap.dedent("""
                      surf, normal, corr, taylor, so, dv, 0.3 * h * h)
             res += [so, dv]
         out[name] = out[name] + tuple(res)
+    for name, div, mark in (("cpu", cpu_sp._band_divergence, cpu_sp._mark_ring),
+                            ("gpu", gpu.band_divergence, gpu.mark_ring)):
+        _, _, vs, ps, div_u, rho_star, div_r, normal, surf, corr, dwr, kd, acc = out["cpu"][:13]
+        rows = np.arange(1, nf, 2)
+        d = np.zeros(len(rows))
+        div(rows, ps, vs, acc, wall_acc, 0.0, -9.81, 1e-3, nf, nb.offsets, nb.indices, dwr, vol, d)
+        level = np.full(nf, -1, dtype=np.int8)
+        level[surf[:nf] == 1] = 0
+        mark(np.nonzero(level == 0)[0], level, 1, nf, nb.offsets, nb.indices, dwr)
+        out[name] = out[name] + (d, level.astype(float))
     for a, b in zip(out["cpu"], out["gpu"]):
         worst = max(worst, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
     assert (out["cpu"][0][:nf] > nu).any(), "no surface viscosity: the test would see nothing"
@@ -80,9 +90,11 @@ SCRIPT = textwrap.dedent("""
     sf_cpu = out["cpu"][4:]
     assert 0 < int(sf_cpu[4][:nf].sum()) < nf, "no surface and no interior: a weak comparison"
     assert (sf_cpu[5][:nf, 0] == 1.0).any() and (sf_cpu[5][:nf, 0] != 1.0).any(), "corrections"
-    moved = np.abs(out["cpu"][-2] - p3).max(axis=1) > 0
+    moved = np.abs(out["cpu"][13] - p3).max(axis=1) > 0
     assert moved[:nf].any(), "wall contact moved no particle: a weak comparison"
-    assert (np.abs(out["cpu"][-4]) > 0).any() and (np.abs(out["cpu"][-3]) > 0).any(), "no shift"
+    assert (np.abs(out["cpu"][15]) > 0).any() and (np.abs(out["cpu"][16]) > 0).any(), "no shift"
+    assert (out["cpu"][20] == 1).any() and (out["cpu"][20] == -1).any(), "no ring marked"
+    assert len(out["cpu"]) == len(out["gpu"]) == 21
     print(f"worst={worst:.3e}")
 """)
 

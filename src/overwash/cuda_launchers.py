@@ -15,6 +15,7 @@ from .isph.corrector import (add_pressure_acceleration_at, correct_at, correct_b
                              wall_contact_at, wall_contact_bundles)
 from .isph.free_surface import surface_at, surface_bundles
 from .isph.shifting import shift_at, shift_bundles
+from .isph.surface_projection import band_divergence_at, band_divergence_bundles, mark_ring_at
 from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
                              predict_bundles)
 
@@ -88,6 +89,20 @@ def _shift_kernel(n, fields, nbrs, prm):
         shift_at(i, fields, nbrs, prm)
 
 
+@cuda.jit
+def _band_divergence_kernel(n, fields, nbrs, prm):
+    b = cuda.grid(1)
+    if b < n:
+        band_divergence_at(b, fields, nbrs, prm)
+
+
+@cuda.jit
+def _mark_ring_kernel(n, fields, nbrs, prm):
+    f = cuda.grid(1)
+    if f < n:
+        mark_ring_at(f, fields, nbrs, prm)
+
+
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
@@ -148,3 +163,17 @@ def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coeff
     _shift_kernel[_blocks(n_fluid), THREADS](n_fluid, *shift_bundles(
         pos, vel, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt, div_r, surface,
         normal, correction, taylor, shift_out, dvel_out, d_max))
+
+
+def band_divergence(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets,
+                    indices, dwr, vol, out):
+    _band_divergence_kernel[_blocks(len(rows)), THREADS](len(rows), *band_divergence_bundles(
+        rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets, indices, dwr, vol,
+        out))
+
+
+def mark_ring(frontier, level, ring, n_fluid, offsets, indices, dwr):
+    import numpy as np
+
+    _mark_ring_kernel[_blocks(len(frontier)), THREADS](
+        len(frontier), (frontier, dwr, level), (offsets, indices), (int(n_fluid), np.int8(ring)))

@@ -24,6 +24,7 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 from numba import njit, prange
+from numba.extending import register_jitable
 
 from .corrector import add_pressure_acceleration
 from .pairs import divergence_pair
@@ -31,16 +32,30 @@ from .pairs import divergence_pair
 OUTSIDE = -1
 
 
+@register_jitable
+def mark_ring_at(f, fields, nbrs, prm):
+    """Give the fluid neighbours (within the support) of frontier row f, not yet marked, the
+    level `ring`. fields (frontier, dwr | level updated), prm (n_fluid, ring). Several threads
+    may mark one particle: they all write the same value."""
+    frontier, dwr, level = fields
+    offsets, indices = nbrs
+    n_fluid, ring = prm
+    i = frontier[f]
+    for k in range(offsets[i], offsets[i + 1]):
+        j = indices[k]
+        if j < n_fluid and dwr[k] != 0.0 and level[j] == OUTSIDE:
+            level[j] = ring
+
+
 @njit(parallel=True, cache=True)
+def _mark_ring_cpu(n, fields, nbrs, prm):
+    for f in prange(n):
+        mark_ring_at(f, fields, nbrs, prm)
+
+
 def _mark_ring(frontier, level, ring, n_fluid, offsets, indices, dwr):
-    """Give the fluid neighbours (within the support) of the frontier rows, not yet marked,
-    the level `ring`. Several threads may mark one particle: they all write the same value."""
-    for f in prange(len(frontier)):
-        i = frontier[f]
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            if j < n_fluid and dwr[k] != 0.0 and level[j] == OUTSIDE:
-                level[j] = ring
+    _mark_ring_cpu(len(frontier), (frontier, dwr, level), (offsets, indices),
+                   (int(n_fluid), np.int8(ring)))
 
 
 def band_levels(surface, n_fluid, offsets, indices, dwr, rings, level):
@@ -95,31 +110,55 @@ def band_block(A, band):
     return sps.csr_matrix((val, idx, ptr), shape=(len(band), len(band))).tocsc()
 
 
+@register_jitable
+def band_divergence_at(b, fields, nbrs, prm):
+    """D u^{n+1} at r* on band row b, u^{n+1} = u* + dt acc (fluid) and the walls' velocity at
+    the end of the step, v* - dt (g - a_w) (the predictor shows them v* to the solve).
+
+    fields (rows, pos_star, vel_star, acc, wall_acc, dwr | out written), nbrs (offsets,
+    indices), prm (n_fluid, gx, gy, dt, vol)."""
+    rows, pos_star, vel_star, acc, wall_acc, dwr, out = fields
+    offsets, indices = nbrs
+    n_fluid, gx, gy, dt, vol = prm
+    i = rows[b]
+    uix = vel_star[i, 0] + dt * acc[i, 0]
+    uiy = vel_star[i, 1] + dt * acc[i, 1]
+    d = 0.0
+    for k in range(offsets[i], offsets[i + 1]):
+        j = indices[k]
+        dw = dwr[k]
+        if j == i or dw == 0.0:
+            continue
+        if j < n_fluid:
+            ujx = vel_star[j, 0] + dt * acc[j, 0]
+            ujy = vel_star[j, 1] + dt * acc[j, 1]
+        else:
+            ujx = vel_star[j, 0] - dt * (gx - wall_acc[j, 0])
+            ujy = vel_star[j, 1] - dt * (gy - wall_acc[j, 1])
+        rx = pos_star[i, 0] - pos_star[j, 0]
+        ry = pos_star[i, 1] - pos_star[j, 1]
+        d += divergence_pair(vol, uix - ujx, uiy - ujy, dw * rx, dw * ry)
+    out[b] = d
+
+
+def band_divergence_bundles(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid,
+                            offsets, indices, dwr, vol, out):
+    return ((rows, pos_star, vel_star, acc, wall_acc, dwr, out), (offsets, indices),
+            (int(n_fluid), float(gx), float(gy), float(dt), float(vol)))
+
+
 @njit(parallel=True, cache=True)
+def _band_divergence_cpu(n, fields, nbrs, prm):
+    for b in prange(n):
+        band_divergence_at(b, fields, nbrs, prm)
+
+
 def _band_divergence(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets,
                      indices, dwr, vol, out):
-    """D u^{n+1} at r* on the band rows, u^{n+1} = u* + dt acc (fluid) and the walls' velocity
-    at the end of the step, v* - dt (g - a_w) (the predictor shows them v* to the solve)."""
-    for b in prange(len(rows)):
-        i = rows[b]
-        uix = vel_star[i, 0] + dt * acc[i, 0]
-        uiy = vel_star[i, 1] + dt * acc[i, 1]
-        d = 0.0
-        for k in range(offsets[i], offsets[i + 1]):
-            j = indices[k]
-            dw = dwr[k]
-            if j == i or dw == 0.0:
-                continue
-            if j < n_fluid:
-                ujx = vel_star[j, 0] + dt * acc[j, 0]
-                ujy = vel_star[j, 1] + dt * acc[j, 1]
-            else:
-                ujx = vel_star[j, 0] - dt * (gx - wall_acc[j, 0])
-                ujy = vel_star[j, 1] - dt * (gy - wall_acc[j, 1])
-            rx = pos_star[i, 0] - pos_star[j, 0]
-            ry = pos_star[i, 1] - pos_star[j, 1]
-            d += divergence_pair(vol, uix - ujx, uiy - ujy, dw * rx, dw * ry)
-        out[b] = d
+    """band_divergence_at on every band row, on the CPU."""
+    _band_divergence_cpu(len(rows), *band_divergence_bundles(
+        rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets, indices, dwr,
+        vol, out))
 
 
 class SurfaceProjection:
