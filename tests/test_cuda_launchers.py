@@ -15,7 +15,7 @@ SCRIPT = textwrap.dedent("""
     from overwash.neighbours import CellGrid
     from overwash.kernels import KERNEL_IDS
     from overwash.isph import predictor as cpu, free_surface as cpu_fs, corrector as cpu_co
-    from overwash.isph import shifting as cpu_sh, surface_projection as cpu_sp
+    from overwash.isph import shifting as cpu_sh, surface_projection as cpu_sp, ppe as cpu_ppe
     from overwash import cuda_launchers as gpu
 
     rng = np.random.default_rng(7)
@@ -83,6 +83,27 @@ SCRIPT = textwrap.dedent("""
         level[surf[:nf] == 1] = 0
         mark(np.nonzero(level == 0)[0], level, 1, nf, nb.offsets, nb.indices, dwr)
         out[name] = out[name] + (d, level.astype(float))
+    # the PPE rows: counts, then the rows in the layout they give (the same for both)
+    _, _, vs, ps, div_u, rho_star, div_r, normal, surf, corr, dwr, kd = out["cpu"][:12]
+    wall_acc0 = np.zeros((n, 2))
+    for name, rc, fr in (("cpu", cpu_ppe._row_counts, cpu_ppe._fill_rows),
+                         ("gpu", gpu.row_counts, gpu.fill_rows)):
+        counts, low, cross, reach = (np.zeros(nf, dtype=np.int64) for _ in range(4))
+        rc(ps, nf, nb.offsets, nb.indices, dwr, surf, 32, counts, low, cross, reach)
+        indptr = np.concatenate([[0], np.cumsum(counts)])
+        nnz = int(indptr[-1])
+        cols, dcols = np.zeros(nnz, dtype=np.int32), np.zeros(nnz, dtype=np.int32)
+        vals, rhs = np.zeros(nnz, dtype=np.float32), np.zeros(nf)
+        inv_diag, anchored = np.zeros(nf, dtype=np.float32), np.zeros(nf, dtype=np.bool_)
+        dirichlet = 50.0 * surf[:nf].astype(float)
+        fr(ps, nf, nb.offsets, nb.indices, dwr, surf, rho_star, 1000.0, vol * 1000, h, kid, 0.0,
+           -9.81, wall_acc0, div_u, 1e-3, kd, div_r, 0.1, 1.5, 0.2, dirichlet, np.zeros(nf),
+           indptr, cols, dcols, vals, rhs, 32, low, cross, inv_diag, anchored)
+        out[name] = out[name] + (counts.astype(float), indptr.astype(float), cols.astype(float),
+                                 vals.astype(float), rhs, inv_diag.astype(float),
+                                 anchored.astype(float), low.astype(float))
+    assert (out["cpu"][21] > 1).any() and (out["cpu"][21] == 1).any(), "rows of one kind only"
+    assert len(out["cpu"]) == len(out["gpu"]) == 29
     for a, b in zip(out["cpu"], out["gpu"]):
         worst = max(worst, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
     assert (out["cpu"][0][:nf] > nu).any(), "no surface viscosity: the test would see nothing"
@@ -94,7 +115,6 @@ SCRIPT = textwrap.dedent("""
     assert moved[:nf].any(), "wall contact moved no particle: a weak comparison"
     assert (np.abs(out["cpu"][15]) > 0).any() and (np.abs(out["cpu"][16]) > 0).any(), "no shift"
     assert (out["cpu"][20] == 1).any() and (out["cpu"][20] == -1).any(), "no ring marked"
-    assert len(out["cpu"]) == len(out["gpu"]) == 21
     print(f"worst={worst:.3e}")
 """)
 

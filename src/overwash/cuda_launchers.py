@@ -14,6 +14,7 @@ from .isph.corrector import (add_pressure_acceleration_at, correct_at, correct_b
                              pressure_acceleration_bundles, set_pressure_acceleration_at,
                              wall_contact_at, wall_contact_bundles)
 from .isph.free_surface import surface_at, surface_bundles
+from .isph.ppe import fill_row_at, fill_rows_bundles, row_counts_at, row_counts_bundles
 from .isph.shifting import shift_at, shift_bundles
 from .isph.surface_projection import band_divergence_at, band_divergence_bundles, mark_ring_at
 from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
@@ -103,6 +104,20 @@ def _mark_ring_kernel(n, fields, nbrs, prm):
         mark_ring_at(f, fields, nbrs, prm)
 
 
+@cuda.jit
+def _row_counts_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        row_counts_at(i, fields, nbrs, prm)
+
+
+@cuda.jit
+def _fill_rows_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        fill_row_at(i, fields, nbrs, prm)
+
+
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
@@ -177,3 +192,20 @@ def mark_ring(frontier, level, ring, n_fluid, offsets, indices, dwr):
 
     _mark_ring_kernel[_blocks(len(frontier)), THREADS](
         len(frontier), (frontier, dwr, level), (offsets, indices), (int(n_fluid), np.int8(ring)))
+
+
+def row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low, cross,
+               reach):
+    _row_counts_kernel[_blocks(n_fluid), THREADS](n_fluid, *row_counts_bundles(
+        pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low, cross, reach))
+
+
+def fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
+              gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
+              band_width, dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low,
+              cross, inv_diag32, anchored):
+    _fill_rows_kernel[_blocks(n_fluid), THREADS](n_fluid, *fill_rows_bundles(
+        pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id, gx, gy,
+        wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
+        dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low, cross,
+        inv_diag32, anchored))
