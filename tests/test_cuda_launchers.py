@@ -16,6 +16,7 @@ SCRIPT = textwrap.dedent("""
     from overwash.kernels import KERNEL_IDS
     from overwash.isph import predictor as cpu, free_surface as cpu_fs, corrector as cpu_co
     from overwash.isph import shifting as cpu_sh, surface_projection as cpu_sp, ppe as cpu_ppe
+    from overwash.bodies import plate_coupling as cpu_pc
     from overwash import cuda_launchers as gpu
 
     rng = np.random.default_rng(7)
@@ -37,7 +38,7 @@ SCRIPT = textwrap.dedent("""
         nu_eff, div_u = np.zeros(n), np.zeros(n)
         mod.effective_viscosity(pos, vel, surface, nf, nb.offsets, nb.indices, h, kid, vol, nu,
                                 dx, 1.5, True, nu_eff, div_u)
-        vs, ps = np.zeros((n, 2)), np.zeros((n, 2))
+        vs, ps = vel.copy(), pos.copy()  # as the step: walls keep theirs
         mod.predict(pos, vel, nf, nb.offsets, nb.indices, h, kid, vol, nu, nu_eff, 0.0, -9.81,
                     1e-3, 0.5, vs, ps)
         sf = [np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 2)), surface.copy(),
@@ -103,11 +104,22 @@ SCRIPT = textwrap.dedent("""
                                  vals.astype(float), rhs, inv_diag.astype(float),
                                  anchored.astype(float), low.astype(float))
     assert (out["cpu"][21] > 1).any() and (out["cpu"][21] == 1).any(), "rows of one kind only"
-    assert len(out["cpu"]) == len(out["gpu"]) == 29
+    # the plate passes: the last 20 particles stand for a plate here
+    phi = rng.normal(0, 1.0, (20, 3, 2))
+    for name, pc in (("cpu", cpu_pc), ("gpu", gpu)):
+        f = np.zeros((20, 2))
+        pc.plate_pair_forces(ps, vs, pressure, nf, nf, n, nb.offsets, nb.indices, h, kid, vol,
+                             1000.0, 0.0, -9.81, wall_acc, 1e-3, out["cpu"][0], 0.9, f)
+        sens = np.zeros((nf, 3))
+        pc.rhs_sensitivity(ps, nf, nf, n, nb.offsets, nb.indices, dwr, surf, rho_star, 1000.0,
+                           vol * 1000, h, phi, sens)
+        out[name] = out[name] + (f, sens)
+    assert (np.abs(out["cpu"][29]) > 0).any() and (np.abs(out["cpu"][30]) > 0).any(), "no force"
+    assert len(out["cpu"]) == len(out["gpu"]) == 31
     for a, b in zip(out["cpu"], out["gpu"]):
         worst = max(worst, float(np.abs(a - b).max() / max(np.abs(a).max(), 1e-300)))
     assert (out["cpu"][0][:nf] > nu).any(), "no surface viscosity: the test would see nothing"
-    assert np.all(out["gpu"][2][nf:] == 0.0), "the guard let threads past n_fluid"
+    assert np.all(out["gpu"][2][nf:] == vel[nf:]), "the guard let threads past n_fluid"
     sf_cpu = out["cpu"][4:]
     assert 0 < int(sf_cpu[4][:nf].sum()) < nf, "no surface and no interior: a weak comparison"
     assert (sf_cpu[5][:nf, 0] == 1.0).any() and (sf_cpu[5][:nf, 0] != 1.0).any(), "corrections"

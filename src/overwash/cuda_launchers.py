@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from numba import cuda
 
+from .bodies.plate_coupling import (plate_pair_force_at, plate_pair_forces_bundles,
+                                    rhs_sensitivity_at, rhs_sensitivity_bundles)
 from .isph.corrector import (add_pressure_acceleration_at, correct_at, correct_bundles,
                              hydrostatic_acceleration_at, hydrostatic_acceleration_bundles,
                              pressure_acceleration_bundles, set_pressure_acceleration_at,
@@ -118,6 +120,20 @@ def _fill_rows_kernel(n, fields, nbrs, prm):
         fill_row_at(i, fields, nbrs, prm)
 
 
+@cuda.jit
+def _plate_pair_forces_kernel(n, fields, nbrs, prm):
+    jj = cuda.grid(1)
+    if jj < n:
+        plate_pair_force_at(jj, fields, nbrs, prm)
+
+
+@cuda.jit
+def _rhs_sensitivity_kernel(n, fields, nbrs, prm):
+    i = cuda.grid(1)
+    if i < n:
+        rhs_sensitivity_at(i, fields, nbrs, prm)
+
+
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
@@ -209,3 +225,19 @@ def fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass
         wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
         dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low, cross,
         inv_diag32, anchored))
+
+
+def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offsets, indices, h,
+                      kernel_id, vol, rho0, gx, gy, wall_acc, nu, nu_eff, pressure_scale,
+                      force_out):
+    n = plate_end - plate_start
+    _plate_pair_forces_kernel[_blocks(n), THREADS](n, *plate_pair_forces_bundles(
+        pos, vel, pressure, n_fluid, plate_start, offsets, indices, h, kernel_id, vol, rho0, gx,
+        gy, wall_acc, nu, nu_eff, pressure_scale, force_out))
+
+
+def rhs_sensitivity(pos, n_fluid, plate_start, plate_end, offsets, indices, dwr, surface, rho_star,
+                    rho0, mass, h, phi, out):
+    _rhs_sensitivity_kernel[_blocks(n_fluid), THREADS](n_fluid, *rhs_sensitivity_bundles(
+        pos, plate_start, plate_end, offsets, indices, dwr, surface, rho_star, rho0, mass, h,
+        phi, out))
