@@ -33,6 +33,8 @@ def run(
     end_time: Optional[float] = typer.Option(None, "--end-time", help="end time [s], overrides the case"),
     out: Optional[Path] = typer.Option(None, "--out", help="run directory (default: runs/<case name>)"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar"),
+    device: Optional[str] = typer.Option(
+        None, "--device", help="cpu or cuda: where the particle passes run (overrides solver.device)"),
 ):
     """Run a case and write its run directory."""
     from .case import CaseError, load_case
@@ -40,9 +42,11 @@ def run(
 
     path = case if case is not None else default_case_path()
     try:
-        c = load_case(path, overrides={"resolution.dx": dx, "time.end_time": end_time})
+        c = load_case(path, overrides={"resolution.dx": dx, "time.end_time": end_time,
+                                       "solver.device": device})
     except CaseError as exc:
         _fail(str(exc))
+    _check_device(c.solver.device)
     run_dir = out if out is not None else new_run_dir(Path("runs"), c.name)
     try:
         sim = Simulation(c, run_dir, progress=progress)
@@ -51,6 +55,16 @@ def run(
     typer.echo(f"case {c.name}: {sim.particles.n} particles ({sim.particles.n_fluid} fluid), "
                f"dx = {c.resolution.dx} m -> {run_dir}")
     _run_to_end(sim)
+
+
+def _check_device(device: str) -> None:
+    """One line and exit 2 where the case asks for a device this machine does not have."""
+    from .backends import cuda_status
+
+    if device == "cuda":
+        why = cuda_status()
+        if why is not None:
+            _fail(f"solver.device: 'cuda' cannot run here: {why}; use --device cpu")
 
 
 def _run_to_end(sim, end_time: float | None = None) -> None:
@@ -73,6 +87,9 @@ def resume(
     run_dir: Path = typer.Argument(..., help="run directory with checkpoints/"),
     end_time: Optional[float] = typer.Option(None, "--end-time", help="new end time [s] (default: the case's)"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar"),
+    device: Optional[str] = typer.Option(
+        None, "--device", help="cpu or cuda: where the particle passes run from here on "
+        "(default: the run's solver.device)"),
 ):
     """Continue a run from its newest valid checkpoint, appending to its output."""
     from .case import CaseError
@@ -83,8 +100,13 @@ def resume(
         _fail(f"{run_dir}: not a run directory")
     if end_time is not None and not end_time > 0:
         _fail(f"--end-time: must be positive, got {end_time}")
+    if device is not None:
+        if device not in ("cpu", "cuda"):
+            _fail(f"--device: must be 'cpu' or 'cuda', got {device!r}")
+        _check_device(device)
     try:
-        sim = Simulation.resume(run_dir, end_time=end_time, progress=progress)
+        sim = Simulation.resume(run_dir, end_time=end_time, progress=progress,
+                                overrides=None if device is None else {"solver.device": device})
     except (CheckpointError, CaseError) as exc:
         _fail(str(exc))
     end = sim.case.time.end_time

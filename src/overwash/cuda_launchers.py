@@ -26,6 +26,7 @@ THREADS = 128  # a block
 
 
 def _blocks(n: int) -> int:
+    # at least one block: numba refuses a launch of zero blocks (an empty band, no plate)
     return max(1, (n + THREADS - 1) // THREADS)
 
 

@@ -256,7 +256,8 @@ def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mas
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
-             surface_pressure=None, band=(0.0, 0.0), buffers=None, hydrostatic=None):
+             surface_pressure=None, band=(0.0, 0.0), buffers=None, hydrostatic=None,
+             kernels=None):
     """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below).
 
     hydrostatic: a known pressure field p_h (one value per fluid particle) to solve for
@@ -270,13 +271,14 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
     surface_pressure: the Dirichlet value of each free-surface row (default 0); see
     :func:`surface_pressure`. band: (threshold, width) of div r over which inner rows blend
     into the free-surface condition (width 0: a sharp threshold); needs div_r.
+    kernels: the backend's launchers (backends.launchers; default the CPU's).
     """
     extra = _density_args(n_fluid, kernel_density, div_r, density_relaxation)
     extra = extra + (float(band[0]), float(band[1]) if div_r is not None else 0.0,
                      np.zeros(n_fluid) if surface_pressure is None else surface_pressure,
                      np.zeros(n_fluid) if hydrostatic is None else hydrostatic)
     A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                       wall_acc, div_u, dt, *extra, buffers=buffers)
+                       wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
     floating = unanchored_rows(A, A.anchored)
     if len(floating):
         # A pocket of water touching only walls (a few particles trapped in a corner, or spray
@@ -284,7 +286,7 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         # Such pockets are tiny; treat them as free surface.
         surface[floating] = 1
         A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                           wall_acc, div_u, dt, *extra, buffers=buffers)
+                           wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
     return A, rhs
 
 
@@ -365,7 +367,9 @@ class AssemblyBuffers:
 
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
-              dirichlet, hydrostatic, buffers=None):
+              dirichlet, hydrostatic, buffers=None, kernels=None):
+    row_counts = _row_counts if kernels is None else kernels.row_counts
+    fill_rows = _fill_rows if kernels is None else kernels.fill_rows
     new = AssemblyBuffers(headroom=1.0) if buffers is None else buffers  # a one-off: no growth
     counts = new("counts", n_fluid, np.int64)
     # the split layout of the rows (_fill_rows), for the blocks of the finest smoother
@@ -373,8 +377,8 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     low = new("low", n_fluid, np.int64)
     cross = new("cross", n_fluid, np.int64)
     reach = new("reach", n_fluid, np.int64)
-    _row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, block_size, counts, low,
-                cross, reach)
+    row_counts(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, block_size, counts, low,
+               cross, reach)
     indptr = new("indptr", n_fluid + 1, np.int64)
     indptr[0] = 0
     np.cumsum(counts, out=indptr[1:])
@@ -392,10 +396,10 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     small = nnz < 2**31
     inv_diag32 = new("inv_diag32", n_fluid, np.float32)
     anchored = new("anchored", n_fluid, np.bool_)
-    _fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
-               kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
-               density_relaxation, band_start, band_width, dirichlet, hydrostatic, indptr, cols,
-               dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored)
+    fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
+              kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
+              density_relaxation, band_start, band_width, dirichlet, hydrostatic, indptr, cols,
+              dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if small else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False

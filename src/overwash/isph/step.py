@@ -26,18 +26,16 @@ from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
 from ..bodies.plate_contact import PlateContact
 from ..bodies.plate_fracture import min_piece_length, settle_time, split_body, split_station
 from ..bodies.plate_group import PlateGroup
-from ..bodies.plate_coupling import (generalised, interface_factor, plate_pair_forces,
-                                     rhs_sensitivity)
+from ..backends import launchers
+from ..bodies.plate_coupling import generalised, interface_factor
 from ..geometry import still_level
 from ..case.schema import Case
 from ..kernels import KERNEL_IDS, SUPPORT, lattice_kernel_sum
 from ..neighbours import CellGrid
 from ..particles import PADDLE, PLATE, WALL, Particles
-from .corrector import correct, hydrostatic_acceleration, pressure_acceleration, wall_contact
-from .free_surface import DENSITY, DIVERGENCE, surface_pass
+from .free_surface import DENSITY, DIVERGENCE
 from .ppe import AssemblyBuffers, PressureSolver, assemble, hydrostatic_pressure, surface_pressure
-from .predictor import effective_viscosity, predict
-from .shifting import SHIFTING_LAWS, max_stable_diffusivity, shift
+from .shifting import SHIFTING_LAWS, max_stable_diffusivity
 from .surface_projection import SurfaceProjection
 from .timestep import gravity_wave_limit, stable_dt
 
@@ -146,7 +144,10 @@ class ISPHStep:
         self._relative_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
-        self.surface_projection = SurfaceProjection(s.surface_projection_passes)
+        # the launchers of the particle passes: the backend (backends.py)
+        self.kernels = launchers(s.device)
+        self.surface_projection = SurfaceProjection(s.surface_projection_passes,
+                                                    kernels=self.kernels)
         self.u_max = 0.0
         # float32: the PPE coefficients it feeds are stored in float32 anyway, and in the
         # pressure gradient and the plate's forces it is rounded at 6e-8; at 10^6 particles the
@@ -274,10 +275,10 @@ class ISPHStep:
         a, b = self.plate_range
         p = self.p
         gx, gy = (0.0, 0.0) if linear_only else (self.g[0], self.g[1])
-        plate_pair_forces(self.pos_star, p.vel, pressure, p.n_fluid, a, b, nbrs.offsets,
-                          nbrs.indices, self.h, self.kernel_id, p.volume, p.rho0, gx, gy, wall_acc,
-                          0.0 if linear_only else self.nu, self.nu_eff, self._interface_factor,
-                          self._plate_force)
+        self.kernels.plate_pair_forces(
+            self.pos_star, p.vel, pressure, p.n_fluid, a, b, nbrs.offsets, nbrs.indices, self.h,
+            self.kernel_id, p.volume, p.rho0, gx, gy, wall_acc, 0.0 if linear_only else self.nu,
+            self.nu_eff, self._interface_factor, self._plate_force)
         return generalised(self._plate_force, self._phi)
 
     def _sensitivity_change(self, norms: np.ndarray) -> np.ndarray:
@@ -335,9 +336,9 @@ class ISPHStep:
         pl, (a, b), p = self.plates, self.plate_range, self.p
         added = pl.coupling == "added_mass"
         if added:
-            rhs_sensitivity(self.pos_star, p.n_fluid, a, b, nbrs.offsets, nbrs.indices, dwr,
-                            p.surface, self.rho_star, p.rho0, p.mass, self.h, self._phi,
-                            self._plate_B)
+            self.kernels.rhs_sensitivity(self.pos_star, p.n_fluid, a, b, nbrs.offsets,
+                                         nbrs.indices, dwr, p.surface, self.rho_star, p.rho0,
+                                         p.mass, self.h, self._phi, self._plate_B)
             self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
             self._plate_steps += 1
             norms = np.sqrt((self._plate_B ** 2).sum(axis=0))
@@ -393,12 +394,14 @@ class ISPHStep:
         tm["neighbours"] = time.perf_counter() - t0
 
         t1 = time.perf_counter()
-        effective_viscosity(p.pos, p.vel, p.surface, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
-                            self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff, self.div_u)
+        k = self.kernels
+        k.effective_viscosity(p.pos, p.vel, p.surface, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
+                              self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff,
+                              self.div_u)
         self.pos_star[:] = p.pos
         self.vel_star[:] = p.vel
-        predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
-                self.g[0], self.g[1], dt, self.theta, self.vel_star, self.pos_star)
+        k.predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
+                  self.g[0], self.g[1], dt, self.theta, self.vel_star, self.pos_star)
         self._set_boundaries(t + self.theta * dt, self.pos_star, self.vel_star, t_vel=t + dt)
         if self.plates is not None:
             self._plate_predict(dt)
@@ -407,9 +410,10 @@ class ISPHStep:
         # a wall is a discrete solution and only relative motion creates a divergence.
         self.vel_star[nf:] += dt * (self.g - p.wall_acc[nf:])
         criterion = DIVERGENCE if s.free_surface == "divergence" else DENSITY
-        surface_pass(self.pos_star, self.vel_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
-                     rho0, dt, criterion, s.free_surface_threshold, self.div_u, self.rho_star,
-                     p.div_r, self.normal, p.surface, self.correction, dwr, self.kernel_density)
+        k.surface_pass(self.pos_star, self.vel_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
+                       rho0, dt, criterion, s.free_surface_threshold, self.div_u, self.rho_star,
+                       p.div_r, self.normal, p.surface, self.correction, dwr,
+                       self.kernel_density)
         tm["predictor"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
@@ -438,7 +442,8 @@ class ISPHStep:
                         if s.surface_pressure == "offset" else None,
                         band=(s.free_surface_threshold, s.free_surface_band)
                         if s.free_surface == "divergence" else (0.0, 0.0),
-                        buffers=self._ppe_buffers, hydrostatic=hyd if self.well_balanced else None)
+                        buffers=self._ppe_buffers, hydrostatic=hyd if self.well_balanced else None,
+                        kernels=self.kernels)
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
         x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf] - hyd)
@@ -455,25 +460,26 @@ class ISPHStep:
         # -(1/rho*) grad of the PPE's unknown, walls mirrored with the same jump as in the PPE;
         # p_h's gradient rho0 g is applied exactly (its share -g) where the gradient correction
         # holds (hydrostatic_acceleration)
-        pressure_acceleration(self.pos_star, self._departure if self.well_balanced else p.pressure,
-                              nf, nbrs.offsets, nbrs.indices, dwr, h, kid, mass, self.rho_star,
-                              rho0, g_ppe[0], g_ppe[1], p.wall_acc, self.gradient_form,
-                              self.correction, self.acc)
+        k.pressure_acceleration(self.pos_star,
+                                self._departure if self.well_balanced else p.pressure, nf,
+                                nbrs.offsets, nbrs.indices, dwr, h, kid, mass, self.rho_star,
+                                rho0, g_ppe[0], g_ppe[1], p.wall_acc, self.gradient_form,
+                                self.correction, self.acc)
         if self.well_balanced:
-            hydrostatic_acceleration(self.pos_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
-                                     self.g[0], self.g[1], self.correction, self.acc)
+            k.hydrostatic_acceleration(self.pos_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
+                                       self.g[0], self.g[1], self.correction, self.acc)
         self.surface_projection.apply(A, self.pos_star, self.vel_star, self.acc, p.wall_acc,
                                       self.g, dt, p.surface, nf, nbrs, dwr, vol, mass,
                                       self.rho_star, rho0, self.gradient_form, self.correction)
-        correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
+        k.correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
-        wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
-                     p.wall_depth)
+        k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
+                       p.wall_depth)
         if s.shifting:
-            shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
-                  SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
-                  self.normal, self.correction, s.shifting_velocity_correction, self.shift,
-                  self.shift_dvel, self.shift_d_max)
+            k.shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
+                    SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
+                    self.normal, self.correction, s.shifting_velocity_correction, self.shift,
+                    self.shift_dvel, self.shift_d_max)
             p.pos[:nf] += self.shift
             if s.shifting_velocity_correction:
                 p.vel[:nf] += self.shift_dvel

@@ -58,7 +58,7 @@ def _mark_ring(frontier, level, ring, n_fluid, offsets, indices, dwr):
                    (int(n_fluid), np.int8(ring)))
 
 
-def band_levels(surface, n_fluid, offsets, indices, dwr, rings, level):
+def band_levels(surface, n_fluid, offsets, indices, dwr, rings, level, mark_ring=None):
     """level: 0 on surface rows, r = 1 .. rings + 1 on rows r supports from the nearest one
     (the band is 1 .. rings; rings + 1 is where the band's pressure still reaches the
     gradient), OUTSIDE elsewhere."""
@@ -68,7 +68,7 @@ def band_levels(surface, n_fluid, offsets, indices, dwr, rings, level):
     for r in range(1, rings + 2):
         if len(frontier) == 0:
             break
-        _mark_ring(frontier, level, r, n_fluid, offsets, indices, dwr)
+        (mark_ring or _mark_ring)(frontier, level, r, n_fluid, offsets, indices, dwr)
         frontier = np.nonzero(level == r)[0]
     return level
 
@@ -164,8 +164,10 @@ def _band_divergence(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_flui
 class SurfaceProjection:
     """The passes of one run; `apply` is called once per step, after the pressure solve."""
 
-    def __init__(self, passes: int, rings: int = 2):
+    def __init__(self, passes: int, rings: int = 2, kernels=None):
+        """kernels: the backend's launchers (backends.launchers; default the CPU's)."""
         self.passes = passes
+        self.kernels = kernels
         self.rings = rings
         self.band_size = 0
         self.skipped = 0  # steps whose band block could not be factorised
@@ -182,8 +184,9 @@ class SurfaceProjection:
             self._level = np.empty(n_fluid, dtype=np.int8)
         if len(self._no_jump) != n:
             self._no_jump = np.zeros((n, 2))
+        k = self.kernels
         level = band_levels(surface, n_fluid, nbrs.offsets, nbrs.indices, dwr, self.rings,
-                            self._level)
+                            self._level, None if k is None else k.mark_ring)
         band = np.nonzero((level > 0) & (level <= self.rings))[0]
         if len(band) == 0:
             return
@@ -198,14 +201,15 @@ class SurfaceProjection:
         self.band_size = len(band)
         d = np.empty(len(band))
         delta = np.zeros(n_fluid)
+        divergence = _band_divergence if k is None else k.band_divergence
+        add_gradient = add_pressure_acceleration if k is None else k.add_pressure_acceleration
         for _ in range(self.passes):
-            _band_divergence(band, pos_star, vel_star, acc, wall_acc, g[0], g[1], dt, n_fluid,
-                             nbrs.offsets, nbrs.indices, dwr, vol, d)
+            divergence(band, pos_star, vel_star, acc, wall_acc, g[0], g[1], dt, n_fluid,
+                       nbrs.offsets, nbrs.indices, dwr, vol, d)
             rhs = -d / dt
             rhs[pinned] = 0.0
             delta[band] = lu.solve(rhs)
             # acc -= G delta / rho on the rows whose gradient sees the band; walls mirror delta
             # with no jump
-            add_pressure_acceleration(reach, pos_star, delta, n_fluid, nbrs.offsets,
-                                      nbrs.indices, dwr, mass, rho_star, rho0, 0.0, 0.0,
-                                      self._no_jump, gradient_form, correction, acc)
+            add_gradient(reach, pos_star, delta, n_fluid, nbrs.offsets, nbrs.indices, dwr, mass,
+                         rho_star, rho0, 0.0, 0.0, self._no_jump, gradient_form, correction, acc)

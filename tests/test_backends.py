@@ -1,0 +1,118 @@
+"""The backend value: the CUDA backend's step against the CPU backend's, under numba's CUDA
+simulator, on a small wave case with a paddle and a small plate case (10 steps each); the
+device choice on the command line.
+
+The simulator runs the CUDA launchers' threads in Python over the same per-particle bodies, so
+the two backends must agree to round-off (the same arithmetic in the same order: expected
+bit for bit, asserted to 1e-12 of each field's scale). It checks the launchers, the bundles and
+the step's use of the backend, not the GPU's code generation, which needs a GPU.
+"""
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+SCRIPT = textwrap.dedent("""
+    import sys
+    import numba
+    import numpy as np
+    from overwash.case import loads_case
+    from overwash.simulation import Simulation
+
+    WAVE = '''
+    name = "small_wave"
+    [resolution]
+    dx = 0.04
+    [[geometry.fluid]]
+    polygon = [[0.0, 0.0], [1.2, 0.0], [1.2, 0.2], [0.0, 0.2], [0.0, 0.0]]
+    [[geometry.wall]]
+    polyline = [[-0.1, 0.0], [1.2, 0.0], [1.2, 0.4]]
+    solid_side = "right"
+    [geometry.paddle]
+    x = 0.0
+    bottom = 0.0
+    top = 0.4
+    motion = "sinusoidal"
+    stroke = 0.02
+    period = 0.8
+    [time]
+    end_time = 0.02
+    max_dt = 2.0e-3
+    [output]
+    snapshots = false
+    '''
+    PLATE = '''
+    name = "small_plate"
+    [resolution]
+    dx = 0.02
+    [[geometry.fluid]]
+    polygon = [[0.0, 0.0], [0.8, 0.0], [0.8, 0.16], [0.0, 0.16], [0.0, 0.0]]
+    [[geometry.wall]]
+    polyline = [[0.0, 0.4], [0.0, 0.0], [0.8, 0.0], [0.8, 0.4]]
+    solid_side = "right"
+    [geometry.plate]
+    length = 0.3
+    thickness = 0.02
+    density = 500.0
+    youngs_modulus = 25.0e6
+    x0 = 0.4
+    draft = 0.0
+    [solver]
+    surface_pressure = "offset"
+    [time]
+    end_time = 0.02
+    max_dt = 2.0e-3
+    [output]
+    snapshots = false
+    '''
+    numba.set_num_threads(1)
+    worst = 0.0
+    for name, text in (("wave", WAVE), ("plate", PLATE)):
+        states = {}
+        for device in ("cpu", "cuda"):
+            case = loads_case(text, overrides={"solver.device": device})
+            sim = Simulation(case, sys.argv[1] + f"/{name}_{device}", progress=False)
+            sim.run()
+            states[device] = sim
+        a, b = states["cpu"], states["cuda"]
+        assert a.iteration == b.iteration >= 10, (a.iteration, b.iteration)
+        assert np.abs(a.particles.vel[:a.particles.n_fluid]).max() > 0, "nothing moved"
+        for field in ("pos", "vel", "pressure"):
+            x, y = getattr(a.particles, field), getattr(b.particles, field)
+            worst = max(worst, float(np.abs(x - y).max() / np.abs(x).max()))
+        if name == "plate":
+            pa, pb = a.step.plates.bodies[0], b.step.plates.bodies[0]
+            qa, qb = np.asarray(pa.q), np.asarray(pb.q)
+            assert np.abs(qa).max() > 0, "the plate did not move"
+            worst = max(worst, float(np.abs(qa - qb).max() / np.abs(qa).max()))
+    print(f"worst={worst:.3e}")
+""")
+
+
+def test_cuda_backend_steps_as_the_cpu_backend_under_the_simulator(tmp_path):
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_NUM_THREADS="1")
+    r = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], env=env,
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    worst = float(r.stdout.strip().split("worst=")[-1])
+    assert worst <= 1e-12, worst
+
+
+def test_device_cuda_without_a_gpu_is_one_line_and_exit_2(tmp_path):
+    from overwash.backends import cuda_status
+
+    if cuda_status() is None:
+        pytest.skip("this machine can run CUDA kernels")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"}
+    r = subprocess.run([sys.executable, "-m", "overwash.cli", "run", "--device", "cuda",
+                        "--end-time", "0.01", "--out", str(tmp_path / "r"), "--no-progress"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "solver.device" in lines[0] and "Traceback" not in r.stderr
+    r = subprocess.run([sys.executable, "-m", "overwash.cli", "run", "--device", "tpu",
+                        "--end-time", "0.01", "--out", str(tmp_path / "r2"), "--no-progress"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 2 and "solver.device" in r.stderr and "Traceback" not in r.stderr
