@@ -473,8 +473,6 @@ class ISPHStep:
                                       self.rho_star, rho0, self.gradient_form, self.correction)
         k.correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
-        k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
-                       p.wall_depth)
         if s.shifting:
             k.shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
                     SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
@@ -483,6 +481,11 @@ class ISPHStep:
             p.pos[:nf] += self.shift
             if s.shifting_velocity_correction:
                 p.vel[:nf] += self.shift_dvel
+        # Last, after the shift: a shift of up to 0.2 dx a step can carry water behind a wall's
+        # surface (a run-up tongue on the beach, pushed towards the beach by a close neighbour),
+        # where its pressure row is mostly wall; the contact puts it back (docs/numerics.md)
+        k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
+                       p.wall_depth)
         if self.plates is not None:
             a, b = self.plate_range
             self.plate_contact.resolve(dt)
