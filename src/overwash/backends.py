@@ -1,8 +1,9 @@
 """Where the particle passes run: the backend value (Oceananigans' architecture argument).
 
 A backend is a set of launchers with one signature per pass, the same for every backend; each
-launcher runs the pass's per-particle body (the `*_at` functions of isph/ and bodies/) over the
-particles: "cpu" with Numba threads (`prange`), "cuda" with one CUDA thread a particle
+launcher runs the pass's body (the `*_over` functions of isph/ and bodies/: the work of each
+particle of a range) over the particles: "cpu" with Numba threads (`prange` over chunks of
+CPU_CHUNK particles), "cuda" with one CUDA thread a particle
 (overwash.cuda_launchers, numba-cuda). The physics is written once, in the bodies; the step
 asks its backend for the launchers and does not know which it has.
 
@@ -17,6 +18,13 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 DEVICES = ("cpu", "cuda")
+# Particles per call of a pass's body on the CPU (the launchers' prange runs over these
+# chunks). A body is a loop over a range of particles rather than one particle because Numba
+# does not inline a large body into the prange loop: a call per particle with the bundles'
+# arrays as arguments cost 2x on a small pass and 1.2-1.3x on the assembly and the corrector
+# at 2.6e5 particles; per chunk the call is free. (Numba's inline="always" with the bundles
+# dropped the bodies' writes.)
+CPU_CHUNK = 256
 PASSES = ("effective_viscosity", "predict", "surface_pass", "row_counts", "fill_rows",
           "pressure_acceleration", "add_pressure_acceleration", "hydrostatic_acceleration",
           "correct", "wall_contact", "shift", "band_divergence", "mark_ring",

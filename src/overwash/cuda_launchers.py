@@ -1,6 +1,7 @@
-"""CUDA launchers of the per-particle bodies: one thread a particle (`cuda.grid(1)`), the body
-the CPU launcher runs, so that the physics exists once (the CPU launchers sit beside the
-bodies; this module is imported only where the CUDA target is wanted, as numba.cuda is).
+"""CUDA launchers of the pass bodies: one thread a particle (`cuda.grid(1)`, the body run over
+lo = i, hi = i + 1), the bodies the CPU launchers run, so that the physics exists once (the CPU
+launchers sit beside the bodies; this module is imported only where the CUDA target is wanted,
+as numba.cuda is; backends.launchers picks it).
 
 Each launcher takes the CPU wrapper's arguments, builds the same bundles and launches the
 body's kernel; arrays may be host arrays (copied by numba) or device arrays.
@@ -9,18 +10,17 @@ from __future__ import annotations
 
 from numba import cuda
 
-from .bodies.plate_coupling import (plate_pair_force_at, plate_pair_forces_bundles,
-                                    rhs_sensitivity_at, rhs_sensitivity_bundles)
-from .isph.corrector import (add_pressure_acceleration_at, correct_at, correct_bundles,
-                             hydrostatic_acceleration_at, hydrostatic_acceleration_bundles,
-                             pressure_acceleration_bundles, set_pressure_acceleration_at,
-                             wall_contact_at, wall_contact_bundles)
-from .isph.free_surface import surface_at, surface_bundles
-from .isph.ppe import fill_row_at, fill_rows_bundles, row_counts_at, row_counts_bundles
-from .isph.shifting import shift_at, shift_bundles
-from .isph.surface_projection import band_divergence_at, band_divergence_bundles, mark_ring_at
-from .isph.predictor import (effective_viscosity_at, effective_viscosity_bundles, predict_at,
-                             predict_bundles)
+from .bodies.plate_coupling import (plate_pair_force_over, plate_pair_forces_bundles,
+                                    rhs_sensitivity_bundles, rhs_sensitivity_over)
+from .isph.corrector import (correct_bundles, correct_over, hydrostatic_acceleration_bundles,
+                             hydrostatic_acceleration_over, pressure_acceleration_bundles,
+                             pressure_acceleration_over, wall_contact_bundles, wall_contact_over)
+from .isph.free_surface import surface_bundles, surface_over
+from .isph.ppe import fill_row_over, fill_rows_bundles, row_counts_bundles, row_counts_over
+from .isph.predictor import (effective_viscosity_bundles, effective_viscosity_over,
+                             predict_bundles, predict_over)
+from .isph.shifting import shift_bundles, shift_over
+from .isph.surface_projection import band_divergence_bundles, band_divergence_over, mark_ring_over
 
 THREADS = 128  # a block
 
@@ -34,105 +34,98 @@ def _blocks(n: int) -> int:
 def _effective_viscosity_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        effective_viscosity_at(i, fields, nbrs, prm)
+        effective_viscosity_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _predict_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        predict_at(i, fields, nbrs, prm)
+        predict_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _surface_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        surface_at(i, fields, nbrs, prm)
+        surface_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
-def _pressure_acceleration_kernel(n, fields, nbrs, prm, acc):
+def _pressure_acceleration_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        set_pressure_acceleration_at(i, fields, nbrs, prm, acc)
-
-
-@cuda.jit
-def _add_pressure_acceleration_kernel(rows, fields, nbrs, prm, acc):
-    b = cuda.grid(1)
-    if b < rows.shape[0]:
-        add_pressure_acceleration_at(rows[b], fields, nbrs, prm, acc)
+        pressure_acceleration_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _hydrostatic_acceleration_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        hydrostatic_acceleration_at(i, fields, nbrs, prm)
+        hydrostatic_acceleration_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _correct_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        correct_at(i, fields, nbrs, prm)
+        correct_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _wall_contact_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        wall_contact_at(i, fields, nbrs, prm)
+        wall_contact_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _shift_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        shift_at(i, fields, nbrs, prm)
+        shift_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _band_divergence_kernel(n, fields, nbrs, prm):
-    b = cuda.grid(1)
-    if b < n:
-        band_divergence_at(b, fields, nbrs, prm)
+    i = cuda.grid(1)
+    if i < n:
+        band_divergence_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _mark_ring_kernel(n, fields, nbrs, prm):
-    f = cuda.grid(1)
-    if f < n:
-        mark_ring_at(f, fields, nbrs, prm)
+    i = cuda.grid(1)
+    if i < n:
+        mark_ring_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _row_counts_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        row_counts_at(i, fields, nbrs, prm)
+        row_counts_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _fill_rows_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        fill_row_at(i, fields, nbrs, prm)
+        fill_row_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _plate_pair_forces_kernel(n, fields, nbrs, prm):
-    jj = cuda.grid(1)
-    if jj < n:
-        plate_pair_force_at(jj, fields, nbrs, prm)
+    i = cuda.grid(1)
+    if i < n:
+        plate_pair_force_over(i, i + 1, fields, nbrs, prm)
 
 
 @cuda.jit
 def _rhs_sensitivity_kernel(n, fields, nbrs, prm):
     i = cuda.grid(1)
     if i < n:
-        rhs_sensitivity_at(i, fields, nbrs, prm)
+        rhs_sensitivity_over(i, i + 1, fields, nbrs, prm)
 
 
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
@@ -160,17 +153,17 @@ def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, d
 def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h, kernel_id, mass,
                           rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
     _pressure_acceleration_kernel[_blocks(n_fluid), THREADS](
-        n_fluid, *pressure_acceleration_bundles(pos_star, pressure, n_fluid, offsets, indices,
-                                                dwr, mass, rho_star, rho0, gx, gy, wall_acc,
-                                                gradient_form, correction), acc)
+        n_fluid, *pressure_acceleration_bundles(None, pos_star, pressure, n_fluid, offsets,
+                                                indices, dwr, mass, rho_star, rho0, gx, gy,
+                                                wall_acc, gradient_form, correction, acc, False))
 
 
 def add_pressure_acceleration(rows, pos_star, pressure, n_fluid, offsets, indices, dwr, mass,
                               rho_star, rho0, gx, gy, wall_acc, gradient_form, correction, acc):
-    _add_pressure_acceleration_kernel[_blocks(len(rows)), THREADS](
-        rows, *pressure_acceleration_bundles(pos_star, pressure, n_fluid, offsets, indices, dwr,
-                                             mass, rho_star, rho0, gx, gy, wall_acc,
-                                             gradient_form, correction), acc)
+    _pressure_acceleration_kernel[_blocks(len(rows)), THREADS](
+        len(rows), *pressure_acceleration_bundles(rows, pos_star, pressure, n_fluid, offsets,
+                                                  indices, dwr, mass, rho_star, rho0, gx, gy,
+                                                  wall_acc, gradient_form, correction, acc, True))
 
 
 def hydrostatic_acceleration(pos_star, n_fluid, offsets, indices, h, kernel_id, vol, gx, gy,

@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
 
+from ..backends import CPU_CHUNK as CHUNK
 from ..isph.pairs import ppe_coefficient, viscous_pair
 from ..kernels import SUPPORT, kernel_dwdr
 
@@ -59,7 +60,7 @@ def interface_factor(h: float, dx: float, kernel_id: int) -> float:
 
 
 @register_jitable
-def plate_pair_force_at(jj, fields, nbrs, prm):
+def plate_pair_force_over(lo, hi, fields, nbrs, prm):
     """force_out[jj] = pair force of the fluid on plate particle plate_start + jj (pressure,
     times pressure_scale = interface_factor, + viscous). With gx = gy = 0, nu = 0 and the
     acceleration and pressure of a perturbation, it gives the linear part only (used for the
@@ -70,39 +71,40 @@ def plate_pair_force_at(jj, fields, nbrs, prm):
     pos, vel, pressure, wall_acc, nu_eff, force_out = fields
     offsets, indices = nbrs
     n_fluid, plate_start, h, kernel_id, vol, rho0, gx, gy, nu, pressure_scale = prm
-    eps2 = (1e-3 * h) ** 2
-    j = plate_start + jj
-    fx = 0.0
-    fy = 0.0
-    for s in range(offsets[j], offsets[j + 1]):
-        i = indices[s]
-        if i >= n_fluid:
-            continue
-        rx = pos[i, 0] - pos[j, 0]
-        ry = pos[i, 1] - pos[j, 1]
-        r2 = rx * rx + ry * ry
-        if r2 <= 0.0:
-            continue
-        r = math.sqrt(r2)
-        dw = kernel_dwdr(r, h, kernel_id)
-        if dw == 0.0:
-            continue
-        # p_ij mirrored from p_i across the plate, in the plate's accelerating frame
-        p_mirror = pressure[i] + rho0 * ((gx - wall_acc[j, 0]) * (-rx) + (gy - wall_acc[j, 1]) * (-ry))
-        c = pressure_scale * vol * vol * (pressure[i] + p_mirror) * dw / r
-        fx += c * rx
-        fy += c * ry
-        if nu > 0.0:
-            vx, vy = viscous_pair(vol, nu_eff[i], nu, r2, eps2, r * dw, vel[i, 0] - vel[j, 0],
-                                  vel[i, 1] - vel[j, 1])
-            fx -= rho0 * vol * vx
-            fy -= rho0 * vol * vy
-    force_out[jj, 0] = fx
-    force_out[jj, 1] = fy
+    for jj in range(lo, hi):
+        eps2 = (1e-3 * h) ** 2
+        j = plate_start + jj
+        fx = 0.0
+        fy = 0.0
+        for s in range(offsets[j], offsets[j + 1]):
+            i = indices[s]
+            if i >= n_fluid:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            r = math.sqrt(r2)
+            dw = kernel_dwdr(r, h, kernel_id)
+            if dw == 0.0:
+                continue
+            # p_ij mirrored from p_i across the plate, in the plate's accelerating frame
+            p_mirror = pressure[i] + rho0 * ((gx - wall_acc[j, 0]) * (-rx) + (gy - wall_acc[j, 1]) * (-ry))
+            c = pressure_scale * vol * vol * (pressure[i] + p_mirror) * dw / r
+            fx += c * rx
+            fy += c * ry
+            if nu > 0.0:
+                vx, vy = viscous_pair(vol, nu_eff[i], nu, r2, eps2, r * dw, vel[i, 0] - vel[j, 0],
+                                      vel[i, 1] - vel[j, 1])
+                fx -= rho0 * vol * vx
+                fy -= rho0 * vol * vy
+        force_out[jj, 0] = fx
+        force_out[jj, 1] = fy
 
 
 @register_jitable
-def rhs_sensitivity_at(i, fields, nbrs, prm):
+def rhs_sensitivity_over(lo, hi, fields, nbrs, prm):
     """out[i, k] = d(PPE right-hand side of row i) / d qdd_k (zero on Dirichlet rows).
 
     fields (pos, dwr, surface, rho_star, phi | out written), nbrs (offsets, indices),
@@ -112,28 +114,31 @@ def rhs_sensitivity_at(i, fields, nbrs, prm):
     pos, dwr, surface, rho_star, phi, out = fields
     offsets, indices = nbrs
     plate_start, plate_end, rho0, mass, h = prm
-    eps2 = (1e-3 * h) ** 2
-    n_dof = phi.shape[1]
-    for k in range(n_dof):
-        out[i, k] = 0.0
-    if surface[i] == 1:
-        return
-    for s in range(offsets[i], offsets[i + 1]):
-        j = indices[s]
-        if j < plate_start or j >= plate_end:
-            continue
-        rx = pos[j, 0] - pos[i, 0]
-        ry = pos[j, 1] - pos[i, 1]
-        r2 = rx * rx + ry * ry
-        if r2 <= 0.0:
-            continue
-        c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, r2 * dwr[s])
-        jj = j - plate_start
+    for i in range(lo, hi):
+        eps2 = (1e-3 * h) ** 2
+        n_dof = phi.shape[1]
         for k in range(n_dof):
-            out[i, k] += c * rho0 * (rx * phi[jj, k, 0] + ry * phi[jj, k, 1])
+            out[i, k] = 0.0
+        if surface[i] == 1:
+            continue
+        for s in range(offsets[i], offsets[i + 1]):
+            j = indices[s]
+            if j < plate_start or j >= plate_end:
+                continue
+            rx = pos[j, 0] - pos[i, 0]
+            ry = pos[j, 1] - pos[i, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, r2 * dwr[s])
+            jj = j - plate_start
+            for k in range(n_dof):
+                out[i, k] += c * rho0 * (rx * phi[jj, k, 0] + ry * phi[jj, k, 1])
 
 
-# -- the bundles, shared by the CPU and CUDA launchers ------------------------------------------
+    # -- the bundles, shared by the CPU and CUDA launchers ------------------------------------------
+
+
 def plate_pair_forces_bundles(pos, vel, pressure, n_fluid, plate_start, offsets, indices, h,
                               kernel_id, vol, rho0, gx, gy, wall_acc, nu, nu_eff, pressure_scale,
                               force_out):
@@ -151,20 +156,20 @@ def rhs_sensitivity_bundles(pos, plate_start, plate_end, offsets, indices, dwr, 
 # -- CPU launchers ------------------------------------------------------------------------------
 @njit(parallel=True, cache=True)
 def _plate_pair_forces_cpu(n, fields, nbrs, prm):
-    for jj in prange(n):
-        plate_pair_force_at(jj, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        plate_pair_force_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 @njit(parallel=True, cache=True)
 def _rhs_sensitivity_cpu(n, fields, nbrs, prm):
-    for i in prange(n):
-        rhs_sensitivity_at(i, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        rhs_sensitivity_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offsets, indices, h,
                       kernel_id, vol, rho0, gx, gy, wall_acc, nu, nu_eff, pressure_scale,
                       force_out):
-    """plate_pair_force_at on every particle of the plate range, on the CPU."""
+    """plate_pair_force_over on every particle of the plate range, on the CPU."""
     _plate_pair_forces_cpu(plate_end - plate_start, *plate_pair_forces_bundles(
         pos, vel, pressure, n_fluid, plate_start, offsets, indices, h, kernel_id, vol, rho0, gx,
         gy, wall_acc, nu, nu_eff, pressure_scale, force_out))
@@ -172,7 +177,7 @@ def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offse
 
 def rhs_sensitivity(pos, n_fluid, plate_start, plate_end, offsets, indices, dwr, surface, rho_star,
                     rho0, mass, h, phi, out):
-    """rhs_sensitivity_at on every fluid particle, on the CPU."""
+    """rhs_sensitivity_over on every fluid particle, on the CPU."""
     _rhs_sensitivity_cpu(n_fluid, *rhs_sensitivity_bundles(
         pos, plate_start, plate_end, offsets, indices, dwr, surface, rho_star, rho0, mass, h,
         phi, out))

@@ -40,6 +40,7 @@ import scipy.sparse.linalg as spla
 from numba import njit, prange
 from numba.extending import register_jitable
 
+from ..backends import CPU_CHUNK as CHUNK
 from .multigrid import VCycle, pcg, sweep_block_size, true_relative_residual
 from .pockets import unanchored_rows
 from .pairs import mirrored_wall_pressure, ppe_coefficient
@@ -50,49 +51,50 @@ FULL_SUPPORT_DIV_R = 1.9  # div r above this: the kernel support is (nearly) ful
 
 
 @register_jitable
-def row_counts_at(i, fields, nbrs, prm):
+def row_counts_over(lo, hi, fields, nbrs, prm):
     """Entries of row i; low: of them in the row's smoother block below the diagonal,
-    cross: outside the block (the row layout of fill_row_at); reach: the largest |j - i|.
+    cross: outside the block (the row layout of fill_row_over); reach: the largest |j - i|.
 
     fields (pos, dwr, surface | counts, low, cross, reach written), nbrs (offsets, indices),
     prm (n_fluid, block_size)."""
     pos, dwr, surface, counts, low, cross, reach = fields
     offsets, indices = nbrs
     n_fluid, block_size = prm
-    low[i] = 0
-    cross[i] = 0
-    reach[i] = 0
-    if surface[i] == 1:
-        counts[i] = 1
-        return
-    lo = (i // block_size) * block_size
-    hi = lo + block_size
-    k = 1
-    for s in range(offsets[i], offsets[i + 1]):
-        j = indices[s]
-        if j == i or j >= n_fluid or surface[j] != 0:
+    for i in range(lo, hi):
+        low[i] = 0
+        cross[i] = 0
+        reach[i] = 0
+        if surface[i] == 1:
+            counts[i] = 1
             continue
-        # the same test as _fill_rows, F = r^2 dW/dr / r != 0, without reading the
-        # positions: surface_pass wrote dwr = 0 for a coincident pair (no direction), and
-        # dwr = 0 is a pair in the list's skin, beyond the support at r* (storing those
-        # zeros made up to a fifth of the matrix in a moving wave)
-        if dwr[s] != 0.0:
-            k += 1
-            reach[i] = max(reach[i], abs(j - i))
-            if j < lo or j >= hi:
-                cross[i] += 1
-            elif j < i:
-                low[i] += 1
-    counts[i] = k
+        lo = (i // block_size) * block_size
+        hi = lo + block_size
+        k = 1
+        for s in range(offsets[i], offsets[i + 1]):
+            j = indices[s]
+            if j == i or j >= n_fluid or surface[j] != 0:
+                continue
+            # the same test as _fill_rows, F = r^2 dW/dr / r != 0, without reading the
+            # positions: surface_pass wrote dwr = 0 for a coincident pair (no direction), and
+            # dwr = 0 is a pair in the list's skin, beyond the support at r* (storing those
+            # zeros made up to a fifth of the matrix in a moving wave)
+            if dwr[s] != 0.0:
+                k += 1
+                reach[i] = max(reach[i], abs(j - i))
+                if j < lo or j >= hi:
+                    cross[i] += 1
+                elif j < i:
+                    low[i] += 1
+        counts[i] = k
 
 
 @register_jitable
-def fill_row_at(i, fields, nbrs, prm):
+def fill_row_over(lo, hi, fields, nbrs, prm):
     """Row i of the PPE for p - hydrostatic (hydrostatic = 0: for p itself); dirichlet holds
     the surface rows' values of p. Each row is stored in the order that the multigrid sweeps
     read it (multigrid.VCycle.apply_with_product): [diagonal | columns in the row's smoother
     block below i | columns outside the block | columns in the block above i]. low and cross
-    come from row_counts_at and are turned into the positions where the second and third parts
+    come from row_counts_over and are turned into the positions where the second and third parts
     start. dcols gets each column as j - i, the form those sweeps read.
 
     fields (pos, dwr, surface, rho_star, wall_acc, div_u, kernel_density, div_r, dirichlet,
@@ -104,108 +106,111 @@ def fill_row_at(i, fields, nbrs, prm):
     offsets, indices = nbrs
     (n_fluid, rho0, mass, h, kernel_id, gx, gy, dt, density_relaxation, band_start, band_width,
      block_size) = prm
-    eps2 = (1e-3 * h) ** 2
-    start = indptr[i]
-    end = indptr[i + 1]
-    if surface[i] == 1:
+    for i in range(lo, hi):
+        eps2 = (1e-3 * h) ** 2
+        start = indptr[i]
+        end = indptr[i + 1]
+        if surface[i] == 1:
+            cols[start] = i
+            dcols[start] = 0
+            vals[start] = 1.0
+            rhs[i] = dirichlet[i] - hydrostatic[i]
+            low[i] = end
+            cross[i] = end
+            inv_diag32[i] = 1.0
+            anchored[i] = True
+            continue
+        diag = 0.0
+        known = 0.0
+        lo = (i // block_size) * block_size
+        hi = lo + block_size
+        k = start + 1
+        kc = start + 1 + low[i]
+        ku = kc + cross[i]
+        low[i] = kc
+        cross[i] = ku
+        for s in range(offsets[i], offsets[i + 1]):
+            j = indices[s]
+            if j == i or dwr[s] == 0.0:  # coincident, or beyond the support (_row_counts)
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            F = r2 * dwr[s]
+            if j < n_fluid:
+                c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
+                diag -= c
+                if surface[j] == 0:
+                    if j < lo or j >= hi:
+                        cols[kc] = j
+                        dcols[kc] = j - i
+                        vals[kc] = c
+                        kc += 1
+                    elif j < i:
+                        cols[k] = j
+                        dcols[k] = j - i
+                        vals[k] = c
+                        k += 1
+                    else:
+                        cols[ku] = j
+                        dcols[ku] = j - i
+                        vals[ku] = c
+                        ku += 1
+                else:
+                    known -= c * (dirichlet[j] - hydrostatic[j])  # the surface neighbour's known value
+            else:
+                c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
+                # p_i - p_w with p_w mirrored from p_i: only the jump across the wall remains,
+                # rho0 (g - a_w) . (r_w - r_i) (g = 0 where the hydrostatic field carries gravity)
+                H = mirrored_wall_pressure(0.0, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
+                                           -rx, -ry)
+                known -= c * H
         cols[start] = i
         dcols[start] = 0
-        vals[start] = 1.0
-        rhs[i] = dirichlet[i] - hydrostatic[i]
-        low[i] = end
-        cross[i] = end
-        inv_diag32[i] = 1.0
-        anchored[i] = True
-        return
-    diag = 0.0
-    known = 0.0
-    lo = (i // block_size) * block_size
-    hi = lo + block_size
-    k = start + 1
-    kc = start + 1 + low[i]
-    ku = kc + cross[i]
-    low[i] = kc
-    cross[i] = ku
-    for s in range(offsets[i], offsets[i + 1]):
-        j = indices[s]
-        if j == i or dwr[s] == 0.0:  # coincident, or beyond the support (_row_counts)
-            continue
-        rx = pos[i, 0] - pos[j, 0]
-        ry = pos[i, 1] - pos[j, 1]
-        r2 = rx * rx + ry * ry
-        F = r2 * dwr[s]
-        if j < n_fluid:
-            c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
-            diag -= c
-            if surface[j] == 0:
-                if j < lo or j >= hi:
-                    cols[kc] = j
-                    dcols[kc] = j - i
-                    vals[kc] = c
-                    kc += 1
-                elif j < i:
-                    cols[k] = j
-                    dcols[k] = j - i
-                    vals[k] = c
-                    k += 1
-                else:
-                    cols[ku] = j
-                    dcols[ku] = j - i
-                    vals[ku] = c
-                    ku += 1
-            else:
-                known -= c * (dirichlet[j] - hydrostatic[j])  # the surface neighbour's known value
+        if diag <= 0.0:
+            # an inner particle without fluid neighbours would give a zero row: pin p = 0
+            vals[start] = 1.0
+            rhs[i] = -hydrostatic[i]
+            for a in range(start + 1, end):
+                vals[a] = 0.0
         else:
-            c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
-            # p_i - p_w with p_w mirrored from p_i: only the jump across the wall remains,
-            # rho0 (g - a_w) . (r_w - r_i) (g = 0 where the hydrostatic field carries gravity)
-            H = mirrored_wall_pressure(0.0, rho0, gx, gy, wall_acc[j, 0], wall_acc[j, 1],
-                                       -rx, -ry)
-            known -= c * H
-    cols[start] = i
-    dcols[start] = 0
-    if diag <= 0.0:
-        # an inner particle without fluid neighbours would give a zero row: pin p = 0
-        vals[start] = 1.0
-        rhs[i] = -hydrostatic[i]
+            vals[start] = diag
+            if band_width > 0.0 and div_r[i] < band_start + band_width:
+                # Skillen et al. (2013): blend from p = 0 at the surface threshold to the full
+                # Poisson row over a band of div r, so that a particle crossing the threshold
+                # does not switch its pressure on and off. Scaling only the diagonal by 1/w
+                # keeps the matrix symmetric: p_i -> w (the Poisson value) as w -> 0.
+                # The blend goes to the particle's own surface value (its offset pressure, or 0),
+                # not to 0: otherwise a band row would sit below the surface rows around it.
+                q = max(0.0, (div_r[i] - band_start) / band_width)
+                w = max(0.5 * (1.0 - math.cos(math.pi * q)), 1e-3)
+                vals[start] = diag / w
+                known += (1.0 / w - 1.0) * diag * (dirichlet[i] - hydrostatic[i])
+            rhs[i] = known - div_u[i] / dt
+            if div_r[i] > FULL_SUPPORT_DIV_R:
+                # density-invariant part of the source (Asai et al. 2012): pulls the particle
+                # number density back to the lattice's, which the divergence-free source alone
+                # lets drift (water at rest slowly expanded and rose without it); only where the
+                # support is full, since near the surface the kernel sum is short by geometry
+                rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
+        # By-products of the row while it is in cache: the multigrid smoother's inverse
+        # diagonal (multigrid.VCycle.set_fine_operator) and whether the row is anchored, i.e.
+        # coupled to a Dirichlet row (diagonal above the off-diagonal sum; see pockets.unanchored_rows).
+        off = 0.0
         for a in range(start + 1, end):
-            vals[a] = 0.0
-    else:
-        vals[start] = diag
-        if band_width > 0.0 and div_r[i] < band_start + band_width:
-            # Skillen et al. (2013): blend from p = 0 at the surface threshold to the full
-            # Poisson row over a band of div r, so that a particle crossing the threshold
-            # does not switch its pressure on and off. Scaling only the diagonal by 1/w
-            # keeps the matrix symmetric: p_i -> w (the Poisson value) as w -> 0.
-            # The blend goes to the particle's own surface value (its offset pressure, or 0),
-            # not to 0: otherwise a band row would sit below the surface rows around it.
-            q = max(0.0, (div_r[i] - band_start) / band_width)
-            w = max(0.5 * (1.0 - math.cos(math.pi * q)), 1e-3)
-            vals[start] = diag / w
-            known += (1.0 / w - 1.0) * diag * (dirichlet[i] - hydrostatic[i])
-        rhs[i] = known - div_u[i] / dt
-        if div_r[i] > FULL_SUPPORT_DIV_R:
-            # density-invariant part of the source (Asai et al. 2012): pulls the particle
-            # number density back to the lattice's, which the divergence-free source alone
-            # lets drift (water at rest slowly expanded and rose without it); only where the
-            # support is full, since near the surface the kernel sum is short by geometry
-            rhs[i] -= density_relaxation * (1.0 - kernel_density[i]) / (dt * dt)
-    # By-products of the row while it is in cache: the multigrid smoother's inverse
-    # diagonal (multigrid.VCycle.set_fine_operator) and whether the row is anchored, i.e.
-    # coupled to a Dirichlet row (diagonal above the off-diagonal sum; see pockets.unanchored_rows).
-    off = 0.0
-    for a in range(start + 1, end):
-        off += abs(vals[a])
-    inv_diag32[i] = 1.0 / vals[start]
-    # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
-    anchored[i] = vals[start] - off > 1e-6 * abs(vals[start])
-    # each part of the row is left in neighbour-list order: sorting it cost more than the
-    # rest of the assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles);
-    # only the multigrid setup needs sorted rows and sorts its own copy
-    # (PressureSolver._hierarchy)
+            off += abs(vals[a])
+        inv_diag32[i] = 1.0 / vals[start]
+        # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
+        anchored[i] = vals[start] - off > 1e-6 * abs(vals[start])
+        # each part of the row is left in neighbour-list order: sorting it cost more than the
+        # rest of the assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles);
+        # only the multigrid setup needs sorted rows and sorts its own copy
+        # (PressureSolver._hierarchy)
 
 
-# -- the bundles, shared by the CPU and CUDA launchers ------------------------------------------
+    # -- the bundles, shared by the CPU and CUDA launchers ------------------------------------------
+
+
 def row_counts_bundles(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low,
                        cross, reach):
     return ((pos, dwr, surface, counts, low, cross, reach), (offsets, indices),
@@ -227,14 +232,14 @@ def fill_rows_bundles(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rh
 # -- CPU launchers ------------------------------------------------------------------------------
 @njit(parallel=True, cache=True)
 def _row_counts_cpu(n, fields, nbrs, prm):
-    for i in prange(n):
-        row_counts_at(i, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        row_counts_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 @njit(parallel=True, cache=True)
 def _fill_rows_cpu(n, fields, nbrs, prm):
-    for i in prange(n):
-        fill_row_at(i, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        fill_row_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts, low, cross,

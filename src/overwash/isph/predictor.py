@@ -6,10 +6,12 @@ paper's Eq. 15, which damps a gravity wave by about pi omega dt / 2 per period (
 T = 1.2 s and dt = 5 ms). The midpoint relies on the surface projection passes to keep short
 free-surface waves from growing (surface_projection.py; docs/numerics.md, "Time integration").
 
-Each pass is written once, as a per-particle body (`*_at`: particle i, a few named bundles of
-arrays, a tuple of parameters; no loop over particles), which a thin CPU launcher runs over
-the particles with `prange` and overwash.cuda_launchers runs with one CUDA thread a particle.
-The bodies are `register_jitable`, so that both targets compile them.
+Each pass is written once, as a body over a range of particles (`*_over`: lo, hi, a few named
+bundles of arrays, a tuple of parameters; the loop over lo <= i < hi is the only loop over
+particles in it, and what it does for each i depends on i alone), which a thin CPU launcher
+runs over chunks of particles with `prange` and overwash.cuda_launchers runs with one CUDA
+thread a particle (lo = i, hi = i + 1). The bodies are `register_jitable`, so that both
+targets compile them; backends.CPU_CHUNK says why a range and not one particle.
 """
 from __future__ import annotations
 
@@ -18,12 +20,13 @@ import math
 from numba import njit, prange
 from numba.extending import register_jitable
 
+from ..backends import CPU_CHUNK as CHUNK
 from ..kernels import kernel_w_dwr
 from .pairs import divergence_pair, surface_viscosity, viscous_pair
 
 
 @register_jitable
-def effective_viscosity_at(i, fields, nbrs, prm):
+def effective_viscosity_over(lo, hi, fields, nbrs, prm):
     """nu_i = nu, plus Eq. 39 on a free-surface particle (needs div u^n there, computed here).
 
     fields (pos, vel, surface | nu_eff, div_u written), nbrs (offsets, indices),
@@ -34,26 +37,27 @@ def effective_viscosity_at(i, fields, nbrs, prm):
     pos, vel, surface, nu_eff, div_u = fields
     offsets, indices = nbrs
     h, kernel_id, vol, nu, dx, u_max, use_surface_viscosity = prm
-    nu_eff[i] = nu
-    if not use_surface_viscosity or surface[i] != 1:
-        return
-    d = 0.0
-    for k in range(offsets[i], offsets[i + 1]):
-        j = indices[k]
-        rx = pos[i, 0] - pos[j, 0]
-        ry = pos[i, 1] - pos[j, 1]
-        r2 = rx * rx + ry * ry
-        if r2 <= 0.0:
+    for i in range(lo, hi):
+        nu_eff[i] = nu
+        if not use_surface_viscosity or surface[i] != 1:
             continue
-        dw = kernel_w_dwr(r2, h, kernel_id)[1]
-        d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
-    div_u[i] = d
-    speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-    nu_eff[i] = nu + surface_viscosity(dx, speed, d, u_max)
+        d = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            dw = kernel_w_dwr(r2, h, kernel_id)[1]
+            d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
+        div_u[i] = d
+        speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        nu_eff[i] = nu + surface_viscosity(dx, speed, d, u_max)
 
 
 @register_jitable
-def predict_at(i, fields, nbrs, prm):
+def predict_over(lo, hi, fields, nbrs, prm):
     """u*_i = u_i + dt (nu lap u + g), r*_i = r_i + theta dt u*_i.
 
     fields (pos, vel, nu_eff | vel_star, pos_star written), nbrs (offsets, indices),
@@ -61,31 +65,34 @@ def predict_at(i, fields, nbrs, prm):
     pos, vel, nu_eff, vel_star, pos_star = fields
     offsets, indices = nbrs
     n_fluid, h, kernel_id, vol, nu, gx, gy, dt, theta = prm
-    eps2 = (1e-3 * h) ** 2
-    ax = 0.0
-    ay = 0.0
-    for k in range(offsets[i], offsets[i + 1]):
-        j = indices[k]
-        if j == i:
-            continue
-        rx = pos[i, 0] - pos[j, 0]
-        ry = pos[i, 1] - pos[j, 1]
-        r2 = rx * rx + ry * ry
-        F = r2 * kernel_w_dwr(r2, h, kernel_id)[1]  # evaluated here: cheaper than a cache
-        if F == 0.0:
-            continue
-        nu_j = nu_eff[j] if j < n_fluid else nu
-        vx, vy = viscous_pair(vol, nu_eff[i], nu_j, r2, eps2, F, vel[i, 0] - vel[j, 0],
-                              vel[i, 1] - vel[j, 1])
-        ax += vx
-        ay += vy
-    vel_star[i, 0] = vel[i, 0] + dt * (ax + gx)
-    vel_star[i, 1] = vel[i, 1] + dt * (ay + gy)
-    pos_star[i, 0] = pos[i, 0] + theta * dt * vel_star[i, 0]
-    pos_star[i, 1] = pos[i, 1] + theta * dt * vel_star[i, 1]
+    for i in range(lo, hi):
+        eps2 = (1e-3 * h) ** 2
+        ax = 0.0
+        ay = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j == i:
+                continue
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            F = r2 * kernel_w_dwr(r2, h, kernel_id)[1]  # evaluated here: cheaper than a cache
+            if F == 0.0:
+                continue
+            nu_j = nu_eff[j] if j < n_fluid else nu
+            vx, vy = viscous_pair(vol, nu_eff[i], nu_j, r2, eps2, F, vel[i, 0] - vel[j, 0],
+                                  vel[i, 1] - vel[j, 1])
+            ax += vx
+            ay += vy
+        vel_star[i, 0] = vel[i, 0] + dt * (ax + gx)
+        vel_star[i, 1] = vel[i, 1] + dt * (ay + gy)
+        pos_star[i, 0] = pos[i, 0] + theta * dt * vel_star[i, 0]
+        pos_star[i, 1] = pos[i, 1] + theta * dt * vel_star[i, 1]
 
 
-# -- the bundles, shared by the CPU and CUDA launchers ------------------------------------------
+    # -- the bundles, shared by the CPU and CUDA launchers ------------------------------------------
+
+
 def effective_viscosity_bundles(pos, vel, surface, offsets, indices, h, kernel_id, vol, nu, dx,
                                 u_max, use_surface_viscosity, nu_eff, div_u):
     return ((pos, vel, surface, nu_eff, div_u), (offsets, indices),
@@ -103,19 +110,19 @@ def predict_bundles(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, 
 # -- CPU launchers ------------------------------------------------------------------------------
 @njit(parallel=True, cache=True)
 def _effective_viscosity_cpu(n, fields, nbrs, prm):
-    for i in prange(n):
-        effective_viscosity_at(i, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        effective_viscosity_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 @njit(parallel=True, cache=True)
 def _predict_cpu(n, fields, nbrs, prm):
-    for i in prange(n):
-        predict_at(i, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        predict_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
                         u_max, use_surface_viscosity, nu_eff, div_u):
-    """effective_viscosity_at on every fluid particle, on the CPU."""
+    """effective_viscosity_over on every fluid particle, on the CPU."""
     _effective_viscosity_cpu(n_fluid, *effective_viscosity_bundles(
         pos, vel, surface, offsets, indices, h, kernel_id, vol, nu, dx, u_max,
         use_surface_viscosity, nu_eff, div_u))
@@ -123,7 +130,7 @@ def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_
 
 def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,
             theta, vel_star, pos_star):
-    """predict_at on every fluid particle, on the CPU."""
+    """predict_over on every fluid particle, on the CPU."""
     _predict_cpu(n_fluid, *predict_bundles(pos, vel, n_fluid, offsets, indices, h, kernel_id,
                                            vol, nu, nu_eff, gx, gy, dt, theta, vel_star,
                                            pos_star))

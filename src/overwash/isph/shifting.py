@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
 
+from ..backends import CPU_CHUNK as CHUNK
 from ..kernels import SUPPORT, kernel_w, kernel_w_dwr
 
 R_ANTICLUMP = 0.2
@@ -85,7 +86,7 @@ def max_stable_diffusivity(kernel_id: int, h_factor: float, dx: float) -> float:
 
 
 @register_jitable
-def shift_at(i, fields, nbrs, prm):
+def shift_over(lo, hi, fields, nbrs, prm):
     """The shift of fluid particle i into shift_out and, with `taylor`, the change of its
     velocity that carries the velocity field along (u(r + dr) = u + dr . grad u) into dvel_out.
 
@@ -99,72 +100,73 @@ def shift_at(i, fields, nbrs, prm):
     pos, vel, div_r, surface, normal, correction, shift_out, dvel_out = fields
     offsets, indices = nbrs
     h, kernel_id, vol, dx, law, coefficient, dt, taylor, d_max, inv_w_dx = prm
-    if law == LIND:
-        D = coefficient * h * h
-    else:
-        D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-    D = min(D, d_max)
-    shift_out[i, 0] = 0.0
-    shift_out[i, 1] = 0.0
-    dvel_out[i, 0] = 0.0
-    dvel_out[i, 1] = 0.0
-    if div_r[i] < 1.0:
-        return
-    gx = 0.0
-    gy = 0.0
-    uxx = 0.0
-    uxy = 0.0
-    uyx = 0.0
-    uyy = 0.0
-    for k in range(offsets[i], offsets[i + 1]):
-        j = indices[k]
-        rx = pos[i, 0] - pos[j, 0]
-        ry = pos[i, 1] - pos[j, 1]
-        r2 = rx * rx + ry * ry
-        if r2 <= 0.0:
+    for i in range(lo, hi):
+        if law == LIND:
+            D = coefficient * h * h
+        else:
+            D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+        D = min(D, d_max)
+        shift_out[i, 0] = 0.0
+        shift_out[i, 1] = 0.0
+        dvel_out[i, 0] = 0.0
+        dvel_out[i, 1] = 0.0
+        if div_r[i] < 1.0:
             continue
-        w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
-        f = 1.0 + R_ANTICLUMP * (w * inv_w_dx) ** N_ANTICLUMP
-        gx += vol * f * dw * rx
-        gy += vol * f * dw * ry
+        gx = 0.0
+        gy = 0.0
+        uxx = 0.0
+        uxy = 0.0
+        uyx = 0.0
+        uyy = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            rx = pos[i, 0] - pos[j, 0]
+            ry = pos[i, 1] - pos[j, 1]
+            r2 = rx * rx + ry * ry
+            if r2 <= 0.0:
+                continue
+            w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
+            f = 1.0 + R_ANTICLUMP * (w * inv_w_dx) ** N_ANTICLUMP
+            gx += vol * f * dw * rx
+            gy += vol * f * dw * ry
+            if taylor:
+                dwx = vol * dw * rx
+                dwy = vol * dw * ry
+                dux = vel[j, 0] - vel[i, 0]
+                duy = vel[j, 1] - vel[i, 1]
+                uxx += dux * dwx
+                uxy += dux * dwy
+                uyx += duy * dwx
+                uyy += duy * dwy
+        sx = -D * gx
+        sy = -D * gy
+        if surface[i] == 1 or div_r[i] < SURFACE_BAND:
+            nn = math.sqrt(normal[i, 0] ** 2 + normal[i, 1] ** 2)
+            if nn > 0.0:
+                nx = normal[i, 0] / nn
+                ny = normal[i, 1] / nn
+                sn = sx * nx + sy * ny
+                sx -= sn * nx
+                sy -= sn * ny
+        mag = math.sqrt(sx * sx + sy * sy)
+        cap = MAX_SHIFT * dx
+        if mag > cap:
+            sx *= cap / mag
+            sy *= cap / mag
+        shift_out[i, 0] = sx
+        shift_out[i, 1] = sy
         if taylor:
-            dwx = vol * dw * rx
-            dwy = vol * dw * ry
-            dux = vel[j, 0] - vel[i, 0]
-            duy = vel[j, 1] - vel[i, 1]
-            uxx += dux * dwx
-            uxy += dux * dwy
-            uyx += duy * dwx
-            uyy += duy * dwy
-    sx = -D * gx
-    sy = -D * gy
-    if surface[i] == 1 or div_r[i] < SURFACE_BAND:
-        nn = math.sqrt(normal[i, 0] ** 2 + normal[i, 1] ** 2)
-        if nn > 0.0:
-            nx = normal[i, 0] / nn
-            ny = normal[i, 1] / nn
-            sn = sx * nx + sy * ny
-            sx -= sn * nx
-            sy -= sn * ny
-    mag = math.sqrt(sx * sx + sy * sy)
-    cap = MAX_SHIFT * dx
-    if mag > cap:
-        sx *= cap / mag
-        sy *= cap / mag
-    shift_out[i, 0] = sx
-    shift_out[i, 1] = sy
-    if taylor:
-        # grad u corrected: (grad u)_a,b = sum_c G_a,c C_c,b with C the correction matrix
-        c0 = correction[i, 0]
-        c1 = correction[i, 1]
-        c2 = correction[i, 2]
-        c3 = correction[i, 3]
-        gxx = c0 * uxx + c2 * uxy
-        gxy = c1 * uxx + c3 * uxy
-        gyx = c0 * uyx + c2 * uyy
-        gyy = c1 * uyx + c3 * uyy
-        dvel_out[i, 0] = gxx * sx + gxy * sy
-        dvel_out[i, 1] = gyx * sx + gyy * sy
+            # grad u corrected: (grad u)_a,b = sum_c G_a,c C_c,b with C the correction matrix
+            c0 = correction[i, 0]
+            c1 = correction[i, 1]
+            c2 = correction[i, 2]
+            c3 = correction[i, 3]
+            gxx = c0 * uxx + c2 * uxy
+            gxy = c1 * uxx + c3 * uxy
+            gyx = c0 * uyx + c2 * uyy
+            gyy = c1 * uyx + c3 * uyy
+            dvel_out[i, 0] = gxx * sx + gxy * sy
+            dvel_out[i, 1] = gyx * sx + gyy * sy
 
 
 def shift_bundles(pos, vel, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt, div_r,
@@ -177,13 +179,13 @@ def shift_bundles(pos, vel, offsets, indices, h, kernel_id, vol, dx, law, coeffi
 
 @njit(parallel=True, cache=True)
 def _shift_cpu(n, fields, nbrs, prm):
-    for i in prange(n):
-        shift_at(i, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        shift_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 def shift(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, dx, law, coefficient, dt,
           div_r, surface, normal, correction, taylor, shift_out, dvel_out, d_max=np.inf):
-    """shift_at on every fluid particle, on the CPU."""
+    """shift_over on every fluid particle, on the CPU."""
     _shift_cpu(n_fluid, *shift_bundles(pos, vel, offsets, indices, h, kernel_id, vol, dx, law,
                                        coefficient, dt, div_r, surface, normal, correction,
                                        taylor, shift_out, dvel_out, d_max))

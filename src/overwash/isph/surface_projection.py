@@ -26,6 +26,7 @@ import scipy.sparse.linalg as spla
 from numba import njit, prange
 from numba.extending import register_jitable
 
+from ..backends import CPU_CHUNK as CHUNK
 from .corrector import add_pressure_acceleration
 from .pairs import divergence_pair
 
@@ -33,24 +34,25 @@ OUTSIDE = -1
 
 
 @register_jitable
-def mark_ring_at(f, fields, nbrs, prm):
+def mark_ring_over(lo, hi, fields, nbrs, prm):
     """Give the fluid neighbours (within the support) of frontier row f, not yet marked, the
     level `ring`. fields (frontier, dwr | level updated), prm (n_fluid, ring). Several threads
     may mark one particle: they all write the same value."""
     frontier, dwr, level = fields
     offsets, indices = nbrs
     n_fluid, ring = prm
-    i = frontier[f]
-    for k in range(offsets[i], offsets[i + 1]):
-        j = indices[k]
-        if j < n_fluid and dwr[k] != 0.0 and level[j] == OUTSIDE:
-            level[j] = ring
+    for f in range(lo, hi):
+        i = frontier[f]
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            if j < n_fluid and dwr[k] != 0.0 and level[j] == OUTSIDE:
+                level[j] = ring
 
 
 @njit(parallel=True, cache=True)
 def _mark_ring_cpu(n, fields, nbrs, prm):
-    for f in prange(n):
-        mark_ring_at(f, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        mark_ring_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 def _mark_ring(frontier, level, ring, n_fluid, offsets, indices, dwr):
@@ -111,7 +113,7 @@ def band_block(A, band):
 
 
 @register_jitable
-def band_divergence_at(b, fields, nbrs, prm):
+def band_divergence_over(lo, hi, fields, nbrs, prm):
     """D u^{n+1} at r* on band row b, u^{n+1} = u* + dt acc (fluid) and the walls' velocity at
     the end of the step, v* - dt (g - a_w) (the predictor shows them v* to the solve).
 
@@ -120,25 +122,26 @@ def band_divergence_at(b, fields, nbrs, prm):
     rows, pos_star, vel_star, acc, wall_acc, dwr, out = fields
     offsets, indices = nbrs
     n_fluid, gx, gy, dt, vol = prm
-    i = rows[b]
-    uix = vel_star[i, 0] + dt * acc[i, 0]
-    uiy = vel_star[i, 1] + dt * acc[i, 1]
-    d = 0.0
-    for k in range(offsets[i], offsets[i + 1]):
-        j = indices[k]
-        dw = dwr[k]
-        if j == i or dw == 0.0:
-            continue
-        if j < n_fluid:
-            ujx = vel_star[j, 0] + dt * acc[j, 0]
-            ujy = vel_star[j, 1] + dt * acc[j, 1]
-        else:
-            ujx = vel_star[j, 0] - dt * (gx - wall_acc[j, 0])
-            ujy = vel_star[j, 1] - dt * (gy - wall_acc[j, 1])
-        rx = pos_star[i, 0] - pos_star[j, 0]
-        ry = pos_star[i, 1] - pos_star[j, 1]
-        d += divergence_pair(vol, uix - ujx, uiy - ujy, dw * rx, dw * ry)
-    out[b] = d
+    for b in range(lo, hi):
+        i = rows[b]
+        uix = vel_star[i, 0] + dt * acc[i, 0]
+        uiy = vel_star[i, 1] + dt * acc[i, 1]
+        d = 0.0
+        for k in range(offsets[i], offsets[i + 1]):
+            j = indices[k]
+            dw = dwr[k]
+            if j == i or dw == 0.0:
+                continue
+            if j < n_fluid:
+                ujx = vel_star[j, 0] + dt * acc[j, 0]
+                ujy = vel_star[j, 1] + dt * acc[j, 1]
+            else:
+                ujx = vel_star[j, 0] - dt * (gx - wall_acc[j, 0])
+                ujy = vel_star[j, 1] - dt * (gy - wall_acc[j, 1])
+            rx = pos_star[i, 0] - pos_star[j, 0]
+            ry = pos_star[i, 1] - pos_star[j, 1]
+            d += divergence_pair(vol, uix - ujx, uiy - ujy, dw * rx, dw * ry)
+        out[b] = d
 
 
 def band_divergence_bundles(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid,
@@ -149,13 +152,13 @@ def band_divergence_bundles(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt,
 
 @njit(parallel=True, cache=True)
 def _band_divergence_cpu(n, fields, nbrs, prm):
-    for b in prange(n):
-        band_divergence_at(b, fields, nbrs, prm)
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        band_divergence_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
 
 
 def _band_divergence(rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets,
                      indices, dwr, vol, out):
-    """band_divergence_at on every band row, on the CPU."""
+    """band_divergence_over on every band row, on the CPU."""
     _band_divergence_cpu(len(rows), *band_divergence_bundles(
         rows, pos_star, vel_star, acc, wall_acc, gx, gy, dt, n_fluid, offsets, indices, dwr,
         vol, out))
