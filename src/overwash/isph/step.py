@@ -473,6 +473,12 @@ class ISPHStep:
                                       self.rho_star, rho0, self.gradient_form, self.correction)
         k.correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
+        # Wall contact before the shift (the shift must see water on the water's side of the
+        # walls: computed from particles still inside a wall or the paddle, it lost 57 % of the
+        # fluid of tests/test_guards.py's paddle jerk within 5 steps) and after it (a shift of
+        # up to 0.2 dx a step can carry water behind a wall's surface: docs/numerics.md)
+        k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
+                       p.wall_depth)
         if s.shifting:
             k.shift(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, p.dx,
                     SHIFTING_LAWS[s.shifting_law], s.shifting_coefficient, dt, p.div_r, p.surface,
@@ -481,11 +487,8 @@ class ISPHStep:
             p.pos[:nf] += self.shift
             if s.shifting_velocity_correction:
                 p.vel[:nf] += self.shift_dvel
-        # Last, after the shift: a shift of up to 0.2 dx a step can carry water behind a wall's
-        # surface (a run-up tongue on the beach, pushed towards the beach by a close neighbour),
-        # where its pressure row is mostly wall; the contact puts it back (docs/numerics.md)
-        k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
-                       p.wall_depth)
+            k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
+                           p.wall_depth)
         if self.plates is not None:
             a, b = self.plate_range
             self.plate_contact.resolve(dt)
