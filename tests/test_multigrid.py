@@ -77,7 +77,7 @@ def test_presmoothing_from_zero_is_the_full_sweep_on_zero():
 def _split_layout(A, rng):
     """A (float32) with every row stored as the PPE assembly stores it: [diagonal | columns in
     the row's smoother block below i | columns outside it | columns in the block above i],
-    each part in random order; A.split = (starts of parts 3 and 4, block size)."""
+    each part in random order; returns it with its ppe.SmootherLayout."""
     import scipy.sparse as sp
 
     from overwash.isph.multigrid import sweep_block_size
@@ -98,8 +98,9 @@ def _split_layout(A, rng):
         s_cross[i] = start + 1 + len(parts[1])
         s_upper[i] = s_cross[i] + len(parts[2])
     A.has_sorted_indices = False
-    A.split = (s_cross, s_upper, size)
-    return A
+    from overwash.isph.ppe import SmootherLayout
+
+    return A, SmootherLayout(s_cross, s_upper, size)
 
 
 def test_the_split_sweeps_give_the_cycle_and_its_product_with_the_matrix():
@@ -116,10 +117,10 @@ def test_the_split_sweeps_give_the_cycle_and_its_product_with_the_matrix():
     perm = np.argsort(np.arange(A.shape[0]) + rng.integers(0, 300, A.shape[0]))
     A = sp.csr_matrix(A[perm][:, perm])
     assert sweep_blocks(A.shape[0]) >= 2
-    S = _split_layout(A, rng)
+    S, layout = _split_layout(A, rng)
     vc = VCycle(pyamg.smoothed_aggregation_solver(S.sorted_indices(), symmetry="symmetric",
                                                  max_coarse=50, smooth="energy"))
-    vc.set_fine_operator(S)
+    vc.set_fine_operator(S, layout)
     r = rng.standard_normal(A.shape[0])
     z_plain, z, w = np.empty_like(r), np.empty_like(r), np.empty_like(r)
     vc.apply(r, z_plain)
@@ -147,10 +148,10 @@ def test_split_sweeps_read_int32_offsets_where_rows_reach_far():
     A = _poisson(190)  # 36,100 unknowns, scattered: reaches up to ~n
     perm = rng.permutation(A.shape[0])
     A = sp.csr_matrix(A[perm][:, perm])
-    S = _split_layout(A, rng)
+    S, layout = _split_layout(A, rng)
     vc = VCycle(pyamg.smoothed_aggregation_solver(S.sorted_indices(), symmetry="symmetric",
                                                  max_coarse=50, smooth="energy"))
-    vc.set_fine_operator(S)
+    vc.set_fine_operator(S, layout)
     assert vc.levels[0].split[2].dtype == np.int32
     r = rng.standard_normal(A.shape[0])
     z_plain, z, w = np.empty_like(r), np.empty_like(r), np.empty_like(r)
@@ -187,10 +188,10 @@ def test_pcg_with_the_product_from_the_cycle_converges_as_with_its_own():
 
     rng = np.random.default_rng(5)
     A = _poisson(100)
-    S = _split_layout(A, rng)
+    S, layout = _split_layout(A, rng)
     vc = VCycle(pyamg.smoothed_aggregation_solver(S.sorted_indices(), symmetry="symmetric",
                                                  max_coarse=50, smooth="energy"))
-    vc.set_fine_operator(S)
+    vc.set_fine_operator(S, layout)
     b = rng.standard_normal(A.shape[0])
     exact = spla.spsolve(sp.csc_matrix(S.astype(np.float64)), b)
     A64 = S.astype(np.float64)

@@ -92,7 +92,7 @@ def test_plate_force_of_an_exact_hydrostatic_field_is_archimedes():
     out = np.zeros((b - a, 2))
     plate_pair_forces(p.pos, p.vel, pressure, nf, a, b, nb.offsets, nb.indices, step.h,
                       step.kernel_id, p.volume, RHO, 0.0, -G, p.wall_acc, 0.0, np.zeros(p.n),
-                      step._interface_factor, out)
+                      step.interface_factor, out)
     assert abs(out[:, 1].sum() / (RHO * G * 0.01 * 1.0) - 1) < 1e-4
     assert abs(out[:, 0].sum()) < 1e-9
 

@@ -87,9 +87,10 @@ class Box:
     def assemble(self, pos, out, dt, g=None):
         # out["dwr"] was filled by surface() (surface_pass) at these same positions
         p = self.p
-        return assemble(pos, p.n_fluid, self.nb, out["dwr"], out["surface"], out["rho_star"],
-                        p.rho0, p.mass, self.h, self.kid, self.g if g is None else g, p.wall_acc,
-                        out["div_u"], dt)
+        self.system = assemble(pos, p.n_fluid, self.nb, out["dwr"], out["surface"],
+                               out["rho_star"], p.rho0, p.mass, self.h, self.kid,
+                               self.g if g is None else g, p.wall_acc, out["div_u"], dt)
+        return self.system.matrix, self.system.rhs
 
     def made_up_flow(self, dt=1e-3):
         """A smooth, divergent velocity field on the water (walls at rest)."""
@@ -407,8 +408,9 @@ def test_surface_pressure_offset_puts_p0_at_the_waters_edge():
     dt = 1e-3
     pos_star, _, out, _, _ = b.at_rest(dt)
     sp = surface_pressure(out["normal"], out["div_r"], nf, p.rho0, b.g, p.dx)
-    A, rhs = assemble(pos_star, nf, b.nb, out["dwr"], out["surface"], out["rho_star"], p.rho0,
+    system = assemble(pos_star, nf, b.nb, out["dwr"], out["surface"], out["rho_star"], p.rho0,
                       p.mass, b.h, b.kid, b.g, p.wall_acc, out["div_u"], dt, surface_pressure=sp)
+    A, rhs = system.matrix, system.rhs
     pres = spla.spsolve(A.tocsc(), rhs)
     y = p.pos[:nf, 1]
     rho_g = p.rho0 * b.case.fluid.gravity
@@ -460,14 +462,14 @@ def test_assembly_by_products_equal_the_passes_they_replace():
 
     b = box()
     _, A, _ = b.made_up_flow()
-    vals32, inv_diag32 = A.smoother_f32
+    vals32, inv_diag32 = b.system.layout.vals32, b.system.layout.inv_diag32
     ref_vals = np.empty(A.nnz, np.float32)
     ref_inv = np.empty(A.shape[0], np.float32)
     _smoother_arrays(A.indptr, A.indices, A.data, ref_vals, ref_inv)
     assert np.array_equal(vals32, ref_vals) and np.array_equal(inv_diag32, ref_inv)
     ref_anchored = np.empty(A.shape[0], np.bool_)
     pockets._anchored_rows(A.indptr, A.indices, A.data, ref_anchored)
-    assert np.array_equal(A.anchored, ref_anchored)
+    assert np.array_equal(b.system.anchored, ref_anchored)
     assert 0 < ref_anchored.sum() < A.shape[0]  # both kinds of row occur
 
 
@@ -524,8 +526,8 @@ def test_float32_setup_that_breaks_falls_back_to_float64(monkeypatch):
     real = ppe._smoothed_aggregation
     dtypes = []
 
-    def breaks_in_float32(A_sorted):
-        ml = real(A_sorted)
+    def breaks_in_float32(A_sorted, max_coarse=500):
+        ml = real(A_sorted, max_coarse)
         dtypes.append(A_sorted.dtype)
         if A_sorted.dtype == np.float32:
             ml.levels[0].P.data[0] = np.inf
@@ -552,19 +554,22 @@ def test_reused_buffers_give_the_matrix_of_fresh_ones():
     out2 = b.surface(p.pos, vel2, 2e-3)
     out2["surface"][: 40] = 1  # another set of Dirichlet rows: another sparsity pattern
     for out, dt in ((out1, 1e-3), (out2, 2e-3), (out1, 1e-3)):
-        fresh, rhs_fresh = assemble(p.pos, p.n_fluid, b.nb, out["dwr"], out["surface"],
+        fresh_s = assemble(p.pos, p.n_fluid, b.nb, out["dwr"], out["surface"],
                                     out["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
                                     out["div_u"], dt)
-        kept, rhs_kept = assemble(p.pos, p.n_fluid, b.nb, out["dwr"], out["surface"],
+        kept_s = assemble(p.pos, p.n_fluid, b.nb, out["dwr"], out["surface"],
                                   out["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
                                   out["div_u"], dt, buffers=buffers)
+        fresh, kept = fresh_s.matrix, kept_s.matrix
         for name in ("indptr", "indices", "data"):
             assert np.array_equal(getattr(fresh, name), getattr(kept, name)), name
-        assert np.array_equal(rhs_fresh, rhs_kept)
-        for x, y in zip(fresh.split[:2] + fresh.split[3:], kept.split[:2] + kept.split[3:]):
-            assert np.array_equal(x, y)
-        assert np.array_equal(fresh.anchored, kept.anchored)
+        assert np.array_equal(fresh_s.rhs, kept_s.rhs)
+        lf, lk = fresh_s.layout, kept_s.layout
+        assert lf.block_size == lk.block_size
+        for name in ("cross_start", "upper_start", "dcols", "vals32", "inv_diag32"):
+            assert np.array_equal(getattr(lf, name), getattr(lk, name)), name
+        assert np.array_equal(fresh_s.anchored, kept_s.anchored)
     assert fresh.nnz != assemble(p.pos, p.n_fluid, b.nb, out2["dwr"], out2["surface"],
                                  out2["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
-                                 out2["div_u"], 2e-3)[0].nnz  # the two patterns differ
+                                 out2["div_u"], 2e-3).matrix.nnz  # the two patterns differ
     assert kept.data.base is not None  # built in the buffers, not in arrays of its own

@@ -11,12 +11,13 @@ measures, from the gauge records,
 It prints a table beside linear theory (Eqs. 4-5), the stream-function wavelength for the
 measured height (raschii), and the paper's figures, draws the free surface at t = 3.5 T
 coloured by u, v and P/P_hyd (Figs. 2-3), and ends with `small_amplitude_max_rel_error=<x>`:
-the largest relative error in lambda and A of the two S = 0.01 m cases against linear theory
-for the case's fluid (the transfer function of Eq. 5 with the laminar viscous decay of the
-case's nu between paddle and gauges); the lines before give the same against the inviscid
-transfer function, and with the first-harmonic amplitude A_1st in place of A (linear theory
-gives the first-order wave; A also carries the second harmonic, and a piston makes a free one
-besides the bound one, which beats along the tank: docs/validation.md).
+the largest relative error in lambda and in the first-harmonic amplitude A_1st of the two
+S = 0.01 m cases against linear theory for the case's fluid (the transfer function of Eq. 5
+with the laminar viscous decay of the case's nu between paddle and gauges). A_1st is the
+amplitude that linear theory predicts; the crest-to-trough A also carries the second
+harmonic, which linear theory leaves out (a piston makes a free one besides the bound one,
+and they beat along the tank: docs/validation.md). The lines before give the same with A in
+place of A_1st, and A against the inviscid transfer function.
 
     python validation/waves.py --dx 0.01              # the full check (the paper's nu = 1e-3)
     python validation/waves.py --dx 0.01 --viscosity 1e-6 --cases wave_T1.5_small wave_T1.2_small
@@ -174,11 +175,11 @@ def main(argv=None):
         # paper's nu = 1e-3 m^2/s a linear wave loses 2-3 % of its height between the paddle and
         # the gauges (Lamb's laminar damping), which is physics, not solver error. The
         # comparison with the inviscid transfer function is printed too (docs/validation.md).
-        worst_1 = max(max(abs(r["err_lam"]), abs(r["err_A_1st_viscous"])) for r in small)
-        print(f"small_amplitude_max_rel_error_first_harmonic={worst_1:.4f}")
+        worst_h = max(max(abs(r["err_lam"]), abs(r["err_A_viscous"])) for r in small)
+        print(f"small_amplitude_max_rel_error_crest_to_trough={worst_h:.4f}")
         worst_i = max(max(abs(r["err_lam"]), abs(r["err_A"])) for r in small)
-        print(f"small_amplitude_max_rel_error_inviscid_theory={worst_i:.4f}")
-        worst = max(max(abs(r["err_lam"]), abs(r["err_A_viscous"])) for r in small)
+        print(f"small_amplitude_max_rel_error_crest_to_trough_inviscid_theory={worst_i:.4f}")
+        worst = max(max(abs(r["err_lam"]), abs(r["err_A_1st_viscous"])) for r in small)
         print(f"small_amplitude_max_rel_error={worst:.4f}")
     return 0
 

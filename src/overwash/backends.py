@@ -7,15 +7,18 @@ CPU_CHUNK particles), "cuda" with one CUDA thread a particle
 (overwash.cuda_launchers, numba-cuda). The physics is written once, in the bodies; the step
 asks its backend for the launchers and does not know which it has.
 
-What the "cuda" backend runs on the GPU today: the particle passes (predictor, free surface,
-PPE rows, corrector, surface projection, shifting, plate coupling). The neighbour list, the
-pressure solve (pyamg / SciPy), the bodies' small systems and the output stay on the host, and
-the particle arrays are host arrays that each launch copies to the device and back: the
-backend computes the same step as the CPU one, not yet fast (docs/numerics.md, "Kernels").
+What the "cuda" backend runs on the GPU today: the particle passes and the pressure solve's
+CG and V-cycle (isph/cuda_pcg.py). The neighbour list (a GPU build exists:
+cuda_neighbours.py), the multigrid setup, the bodies' small systems and the output stay on
+the host, and the particle arrays are host arrays that each launch copies to the device and
+back: the backend computes the same step as the CPU one, not yet fast (docs/numerics.md,
+"Kernels").
 """
 from __future__ import annotations
 
 from types import SimpleNamespace
+
+import numpy as np
 
 DEVICES = ("cpu", "cuda")
 # Particles per call of a pass's body on the CPU (the launchers' prange runs over these
@@ -29,6 +32,24 @@ PASSES = ("effective_viscosity", "predict", "surface_pass", "row_counts", "fill_
           "pressure_acceleration", "add_pressure_acceleration", "hydrostatic_acceleration",
           "correct", "wall_contact", "shift", "band_divergence", "mark_ring",
           "plate_pair_forces", "rhs_sensitivity")
+
+
+def to_host(a):
+    """A host array of `a` (a device array is copied; a host array is returned as it is)."""
+    return a.copy_to_host() if hasattr(a, "copy_to_host") else a
+
+
+def assign(obj, name: str, value) -> None:
+    """obj.name = value in place where the shapes and dtypes agree (other objects may hold a
+    reference to the same array; a device array stays on its device), else a new host array."""
+    cur = getattr(obj, name, None)
+    if (hasattr(cur, "copy_to_device") and cur.shape == value.shape
+            and cur.dtype == value.dtype):
+        cur.copy_to_device(np.ascontiguousarray(value))
+    elif isinstance(cur, np.ndarray) and cur.shape == value.shape and cur.dtype == value.dtype:
+        cur[...] = value
+    else:
+        setattr(obj, name, np.array(value))
 
 
 class DeviceUnavailable(RuntimeError):

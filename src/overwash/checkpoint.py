@@ -5,10 +5,10 @@ identical bit for bit to one that never stopped:
 
 - ``particles/``: every per-particle array (positions, velocities, pressure (the pressure
   solver's warm start), free-surface flags, div r, wall accelerations, ...);
-- ``step/``: every array and scalar of the ISPH step that persists between steps (effective
-  viscosity, which sets the next time step, the paddle particles' offset, u_max, ...). They are
-  collected generically from the step object, so a field added to the solver is saved too;
-  only the per-pair scratch buffer is left out (it is rewritten before it is read);
+- ``step/``: the arrays and scalars that the ISPH step declares persistent (ISPHStep.state:
+  the effective viscosity, which sets the next time step, the last accelerations, the kept
+  neighbour list's build state, the plates' added-mass state, ...), host copies of device
+  arrays, so that a run checkpointed on one backend resumes on the other;
 - ``solver/``: the pressure solver's iteration counters and the matrix its multigrid hierarchy
   was built from (the hierarchy is rebuilt from it on resume: pyamg's set-up is deterministic);
 - ``sim/``: time, step, schedule counters, per-step statistics, removed particles;
@@ -29,12 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .backends import assign, to_host
+
 log = logging.getLogger("overwash")
 
 FORMAT_VERSION = 1
 PATTERN = re.compile(r"^checkpoint_(\d+)\.h5$")
-# ISPHStep attributes that are scratch space rewritten before they are read in every step
-STEP_SCRATCH = {"_dwr", "_skin"}
 
 
 class CheckpointError(RuntimeError):
@@ -62,11 +62,11 @@ def remove_stale_temporaries(run_dir: Path) -> None:
             f.unlink(missing_ok=True)
 
 
-def _step_state(step) -> tuple[dict, dict]:
+def _object_state(obj) -> tuple[dict, dict]:
+    """Every array and number of a plate's motion objects (PlateBody, PlateGroup): small host
+    objects whose every field is state or a constant of the case."""
     arrays, scalars = {}, {}
-    for k, v in vars(step).items():
-        if k in STEP_SCRATCH:
-            continue
+    for k, v in vars(obj).items():
         if isinstance(v, np.ndarray):
             arrays[k] = v
         elif isinstance(v, (bool, int, float, np.integer, np.floating)):
@@ -115,16 +115,16 @@ def save(sim, reason: str = "interval") -> Path:
                            t=sim.t, iteration=sim.iteration, reason=reason,
                            snapshot_count=sim.snapshot_count, case_toml=sim.case_toml,
                            n_fluid=p.n_fluid, n=p.n)
-            part = {fl.name: getattr(p, fl.name) for fl in dataclasses.fields(p)
-                    if isinstance(getattr(p, fl.name), np.ndarray)}
+            part = {fl.name: to_host(getattr(p, fl.name)) for fl in dataclasses.fields(p)
+                    if hasattr(getattr(p, fl.name), "shape")}
             _write_group(f.create_group("particles"), part)
-            arrays, scalars = _step_state(sim.step)
+            arrays, scalars = sim.step.state()
             g = f.create_group("step")
             _write_group(g, arrays)
             g.attrs.update(scalars)
             for name, obj in _plate_states(sim):
                 # the plates' motion state (q, q', q'', added mass, ...) lives outside the step
-                arrays, scalars = _step_state(obj)
+                arrays, scalars = _object_state(obj)
                 g = f.create_group(name)
                 _write_group(g, arrays)
                 g.attrs.update(scalars)
@@ -192,17 +192,14 @@ def restore(sim, data: dict) -> None:
     if sim.step.plates is not None and splits is not None and len(splits):
         sim.replay_splits(splits)  # the pieces first: the step's arrays below are the stack's
     for k, v in data["particles"].items():
-        _assign(p, k, v)
-    for k, v in data["step"].items():
-        _assign(sim.step, k, v)
-    for k, v in data["step_scalars"].items():
-        setattr(sim.step, k, v)
+        assign(p, k, v)
+    sim.step.load_state(data["step"], data["step_scalars"])
     for name, obj in _plate_states(sim):
         if name not in data:
             raise CheckpointError(f"the checkpoint has no state for {name}, the case has it "
                                   "(not the same case)")
         for k, v in data[name].items():
-            _assign(obj, k, v)
+            assign(obj, k, v)
         for k, v in data[f"{name}_scalars"].items():
             setattr(obj, k, v)
         obj._stepper = None  # rebuilt from the restored added mass
@@ -217,12 +214,3 @@ def restore(sim, data: dict) -> None:
     sim.probes.ppe_iterations = [int(x) for x in pr.get("ppe_iterations", np.full(n, -1))]
     sim.probes.ppe_residual = [float(x) for x in pr.get("ppe_residual", np.full(n, np.nan))]
     sim.restore_state(a, data["sim"])
-
-
-def _assign(obj, name: str, value: np.ndarray) -> None:
-    # in place where possible: other objects may hold a reference to the same array
-    cur = getattr(obj, name, None)
-    if isinstance(cur, np.ndarray) and cur.shape == value.shape and cur.dtype == value.dtype:
-        cur[...] = value
-    else:
-        setattr(obj, name, np.array(value))

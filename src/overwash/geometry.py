@@ -21,7 +21,7 @@ from .particles import FLUID, PADDLE, PLATE, WALL, Particles
 
 
 def default_layers(case: Case) -> int:
-    return int(math.ceil(2.0 * case.h / case.resolution.dx - 1e-9))
+    return case.discretisation.boundary_layers()
 
 
 def _segment_distance_and_side(points: np.ndarray, a: np.ndarray, b: np.ndarray):
@@ -231,4 +231,4 @@ def build_particles(case: Case) -> Particles:
         wall_normal[sl], wall_depth[sl] = wall_surface(wall, case)
     return Particles(pos=np.ascontiguousarray(pos), vel=np.zeros_like(pos), pressure=pressure,
                      kind=kind, n_fluid=len(fluid), dx=dx, rho0=rho0, wall_normal=wall_normal,
-                     wall_depth=wall_depth)
+                     wall_depth=wall_depth, discretisation=case.discretisation)

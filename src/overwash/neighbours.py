@@ -8,6 +8,12 @@ min(radius, base + s_i + s_j): a skin sized by the fastest particle then no long
 slow pair's radius.
 Cell coordinates are clamped to the grid, so a particle far outside the domain lands in an edge
 cell and is still handled correctly (distances are always checked), just more slowly.
+
+The per-particle work is written once, in the bodies (`cell_of_over`, `gather_over`,
+`scan_over`: a range of particles, bundles of arrays and a parameter tuple, as the passes of
+isph/); the CPU launchers here run them over chunks of CPU_CHUNK particles, and
+overwash.cuda_neighbours (CudaCellGrid) runs them one CUDA thread a particle. Both give the
+same list: the same offsets, the same indices in the same order.
 """
 from __future__ import annotations
 
@@ -15,21 +21,141 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
+
+from .backends import CPU_CHUNK as CHUNK
 
 
+# -- the bodies: the work of a range of particles (or of sorted slots), run by the CPU
+# launchers below and, one thread an item, by overwash.cuda_neighbours. The bundles are built
+# by the *_bundles functions, shared by both. No builtin min/max in them: the CUDA target of
+# Numba 0.68 fails to compile those (their *args overloads: "Signature mismatch").
+@register_jitable(inline="always")  # called in the inner loop: a call there cost the CPU 4-6 %
+def squared_distance(dx, dy):
+    """dx^2 + dy^2, each square rounded on its own. The CUDA build overloads this
+    (cuda_neighbours) with round-to-nearest intrinsics: by default NVVM contracts the sum into
+    an fma, rounded once, and a pair at the cut-off could come out on the other side of it
+    than on the CPU."""
+    return dx * dx + dy * dy
+
+
+@register_jitable
+def cell_of_over(lo, hi, fields, nbrs, prm):
+    """The cell of particles lo..hi-1, clamped to the grid.
+
+    fields (pos | cell_of written), nbrs unused, prm (xmin, ymin, inv_cell, ncx, ncy).
+    Cell c = cy * ncx + cx, row-major: a row's cells are consecutive."""
+    pos, cell_of = fields
+    xmin, ymin, inv_cell, ncx, ncy = prm
+    for i in range(lo, hi):
+        cx = int((pos[i, 0] - xmin) * inv_cell)
+        cy = int((pos[i, 1] - ymin) * inv_cell)
+        cx = 0 if cx < 0 else (ncx - 1 if cx > ncx - 1 else cx)
+        cy = 0 if cy < 0 else (ncy - 1 if cy > ncy - 1 else cy)
+        cell_of[i] = cy * ncx + cx
+
+
+@register_jitable
+def gather_over(lo, hi, fields, nbrs, prm):
+    """Positions and skins in cell order, for the sorted slots lo..hi-1 (not particles).
+
+    fields (pos, skin, order | pos_sorted written: x, y, skin of particle order[s] at row s),
+    nbrs and prm unused. The pair loops then read each cell's particles from contiguous
+    memory instead of gathering them through `order`."""
+    pos, skin, order, pos_sorted = fields
+    for s in range(lo, hi):
+        j = order[s]
+        pos_sorted[s, 0] = pos[j, 0]
+        pos_sorted[s, 1] = pos[j, 1]
+        pos_sorted[s, 2] = skin[j]
+
+
+@register_jitable
+def scan_over(lo, hi, fields, grid, prm):
+    """The neighbours of particles lo..hi-1: each scans the 3x3 block of cells around its own.
+
+    fields (pos, skin, cell_of | counts, indices), grid (pos_sorted, order, cell_start: the
+    binned particles, gather_over's and the counting sort's), prm (radius, base, per_particle,
+    write, ncx, ncy).
+    write False: the number of neighbours of i into counts[i] (indices is not touched).
+    write True: counts holds the offsets (N+1); the neighbours' indices go to
+    indices[counts[i]:counts[i + 1]], in cell order (rows of cells bottom-up, within a row the
+    particles in the order of `order`). One loop for both passes, so that counting and filling
+    can never disagree. A pair is in when closer than radius, or with per_particle than
+    min(radius, base + skin_i + skin_j) (skin_j read from pos_sorted[:, 2]).
+    """
+    pos, skin, cell_of, counts, indices = fields
+    pos_sorted, order, cell_start = grid
+    radius, base, per_particle, write, ncx, ncy = prm
+    radius2 = radius * radius
+    for i in range(lo, hi):
+        c = cell_of[i]
+        cx = c % ncx
+        cy = c // ncx
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        reach_i = base + skin[i]
+        k = counts[i] if write else 0
+        # the 3x3 block, clipped to the grid; the three cells of a row are consecutive in cell
+        # order: one contiguous range a row
+        x_lo = cx - 1 if cx > 0 else 0
+        x_hi = cx + 2 if cx + 2 < ncx else ncx
+        y_lo = cy - 1 if cy > 0 else 0
+        y_hi = cy + 2 if cy + 2 < ncy else ncy
+        # The loop is written out for each of the two criteria rather than choosing the
+        # radius in it: that choice cost the CPU build 5-8 % (code generation, not work).
+        if per_particle:
+            for oy in range(y_lo, y_hi):
+                for s in range(cell_start[oy * ncx + x_lo], cell_start[oy * ncx + x_hi]):
+                    dx = xi - pos_sorted[s, 0]
+                    dy = yi - pos_sorted[s, 1]
+                    r = reach_i + pos_sorted[s, 2]
+                    r = r if r < radius else radius
+                    if squared_distance(dx, dy) < r * r:
+                        if write:
+                            indices[k] = order[s]
+                        k += 1
+        else:
+            for oy in range(y_lo, y_hi):
+                for s in range(cell_start[oy * ncx + x_lo], cell_start[oy * ncx + x_hi]):
+                    dx = xi - pos_sorted[s, 0]
+                    dy = yi - pos_sorted[s, 1]
+                    if squared_distance(dx, dy) < radius2:
+                        if write:
+                            indices[k] = order[s]
+                        k += 1
+        if not write:
+            counts[i] = k
+
+
+def cell_of_bundles(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of):
+    return (pos, cell_of), (), (float(xmin), float(ymin), float(inv_cell), int(ncx), int(ncy))
+
+
+def gather_bundles(pos, skin, order, pos_sorted):
+    return (pos, skin, order, pos_sorted), (), ()
+
+
+def scan_bundles(pos, skin, pos_sorted, radius, base, per_particle, ncx, ncy, cell_of, order,
+                 cell_start, write, counts, indices):
+    return ((pos, skin, cell_of, counts, indices), (pos_sorted, order, cell_start),
+            (float(radius), float(base), bool(per_particle), bool(write), int(ncx), int(ncy)))
+
+
+# -- CPU launchers ------------------------------------------------------------------------------
 @njit(cache=True)
 def _bin(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of, order, cell_start):
+    """Counting sort of the particles into cells (serial): cell_start (ncell + 1) the start of
+    each cell's range in order, a cell's particles in ascending index."""
     n = pos.shape[0]
     ncell = ncx * ncy
     counts = np.zeros(ncell + 1, dtype=np.int64)
+    fields = (pos, cell_of)
+    prm = (xmin, ymin, inv_cell, ncx, ncy)
     for i in range(n):
-        cx = int((pos[i, 0] - xmin) * inv_cell)
-        cy = int((pos[i, 1] - ymin) * inv_cell)
-        cx = min(max(cx, 0), ncx - 1)
-        cy = min(max(cy, 0), ncy - 1)
-        c = cy * ncx + cx
-        cell_of[i] = c
-        counts[c + 1] += 1
+        # one pass: the body over all of them and then a pass over cell_of was 25 % slower
+        cell_of_over(i, i + 1, fields, (), prm)
+        counts[cell_of[i] + 1] += 1
     for c in range(ncell):
         counts[c + 1] += counts[c]
     for c in range(ncell + 1):
@@ -41,49 +167,29 @@ def _bin(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of, order, cell_start):
 
 
 @njit(parallel=True, cache=True)
+def _gather_sorted_cpu(n, fields, nbrs, prm):
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        gather_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, nbrs, prm)
+
+
 def _gather_sorted(pos, skin, order, pos_sorted):
-    """Positions (and skins) in cell order: the pair loops below then read each cell's
-    particles from contiguous memory instead of gathering them through `order`."""
-    for s in prange(len(order)):
-        j = order[s]
-        pos_sorted[s, 0] = pos[j, 0]
-        pos_sorted[s, 1] = pos[j, 1]
-        pos_sorted[s, 2] = skin[j]
+    """gather_over on every sorted slot, on the CPU."""
+    _gather_sorted_cpu(len(order), *gather_bundles(pos, skin, order, pos_sorted))
 
 
 @njit(parallel=True, cache=True)
+def _scan_cpu(n, fields, grid, prm):
+    for c in prange((n + CHUNK - 1) // CHUNK):
+        scan_over(c * CHUNK, min(n, (c + 1) * CHUNK), fields, grid, prm)
+
+
 def _scan(pos, skin, pos_sorted, radius, base, per_particle, ncx, ncy, cell_of, order,
           cell_start, write, counts, indices):
-    """Each particle's neighbours within the radius: their number into counts (write False),
-    or their indices into indices from counts[i] on (write True: counts holds the offsets).
-    One loop for both passes, so that counting and filling can never disagree."""
-    n = pos.shape[0]
-    radius2 = radius * radius
-    for i in prange(n):
-        c = cell_of[i]
-        cx = c % ncx
-        cy = c // ncx
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        reach_i = base + skin[i]
-        k = counts[i] if write else 0
-        for oy in range(max(cy - 1, 0), min(cy + 2, ncy)):
-            lo = cell_start[oy * ncx + max(cx - 1, 0)]
-            hi = cell_start[oy * ncx + min(cx + 2, ncx)]
-            # the three cells of a row are consecutive in cell order: one contiguous range
-            for s in range(lo, hi):
-                dx = xi - pos_sorted[s, 0]
-                dy = yi - pos_sorted[s, 1]
-                r2 = radius2
-                if per_particle:
-                    r = min(radius, reach_i + pos_sorted[s, 2])
-                    r2 = r * r
-                if dx * dx + dy * dy < r2:
-                    if write:
-                        indices[k] = order[s]
-                    k += 1
-        if not write:
-            counts[i] = k
+    """scan_over on every particle, on the CPU: the count pass (write False) or the fill pass
+    (write True, counts holding the offsets)."""
+    _scan_cpu(pos.shape[0], *scan_bundles(pos, skin, pos_sorted, radius, base, per_particle,
+                                          ncx, ncy, cell_of, order, cell_start, write, counts,
+                                          indices))
 
 
 @dataclass
@@ -95,6 +201,14 @@ class NeighbourList:
     @property
     def n_pairs(self) -> int:
         return int(self.offsets[-1])
+
+    def to_host(self) -> "NeighbourList":
+        """This list with host (NumPy) arrays: copied from the device where they are device
+        arrays (overwash.cuda_neighbours), else self."""
+        if not hasattr(self.offsets, "copy_to_host"):
+            return self
+        return NeighbourList(self.offsets.copy_to_host(), self.indices.copy_to_host(),
+                             self.radius)
 
 
 class CellGrid:

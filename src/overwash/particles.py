@@ -35,9 +35,15 @@ class Particles:
     # particles without one (fluid, paddle, plate)
     wall_normal: np.ndarray = field(default=None)  # (N, 2)
     wall_depth: np.ndarray = field(default=None)  # (N,) [m]
+    # the case's Discretisation (discretisation.py); dx and rho0 above are its values
+    discretisation: object = field(default=None)
 
     def __post_init__(self):
         n = len(self.kind)
+        if self.discretisation is None:
+            raise ValueError("Particles needs the case's Discretisation (geometry.build_particles)")
+        if (self.discretisation.dx, self.discretisation.rho0) != (self.dx, self.rho0):
+            raise ValueError("Particles: dx and rho0 differ from the discretisation's")
         if self.surface is None:
             self.surface = np.zeros(n, dtype=np.int8)
         if self.div_r is None:
@@ -55,11 +61,11 @@ class Particles:
 
     @property
     def volume(self) -> float:
-        return self.dx * self.dx
+        return self.discretisation.volume
 
     @property
     def mass(self) -> float:
-        return self.rho0 * self.dx * self.dx
+        return self.discretisation.mass
 
     @property
     def fluid(self) -> slice:

@@ -106,10 +106,10 @@ class Probes:
         fluid_p = particles.pressure[:nf]
         if active is not None:
             pos, fluid_p = pos[active], fluid_p[active]
-        eta = np.array([surface_elevation(pos, x, c.resolution.dx, c.h, c.resolution.kernel)
+        d = particles.discretisation
+        eta = np.array([surface_elevation(pos, x, d.dx, d.h, d.kernel)
                         for x in self.gauges]) - self.still_level
-        pr = np.array([probe_pressure(pos, fluid_p, pt, c.fluid.density,
-                                      c.fluid.gravity, c.h, c.resolution.kernel)
+        pr = np.array([probe_pressure(pos, fluid_p, pt, d.rho0, c.fluid.gravity, d.h, d.kernel)
                        for pt in self.points])
         self.time.append(t)
         self.eta.append(eta)
@@ -139,5 +139,5 @@ class Probes:
 def free_surface_profile(particles, xs: np.ndarray, case, still_level: float) -> np.ndarray:
     """eta(x) along the tank at one instant (as the paper measured lambda at t = 3.5 T)."""
     pos = particles.pos[: particles.n_fluid]
-    return np.array([surface_elevation(pos, x, case.resolution.dx, case.h, case.resolution.kernel)
-                     for x in xs]) - still_level
+    d = case.discretisation
+    return np.array([surface_elevation(pos, x, d.dx, d.h, d.kernel) for x in xs]) - still_level

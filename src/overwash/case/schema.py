@@ -452,5 +452,12 @@ class Case(_Strict):
         return min(xs), max(xs), min(ys), max(ys)
 
     @property
+    def discretisation(self):
+        """The case's Discretisation (dx, h, kernel, particle volume and mass)."""
+        from ..discretisation import Discretisation
+
+        return Discretisation.from_case(self)
+
+    @property
     def h(self) -> float:
-        return self.resolution.h_factor * self.resolution.dx
+        return self.discretisation.h

@@ -298,7 +298,7 @@ class _Level:
     def __init__(self, A, P, R, dtype):
         self.dtype = dtype
         self.blocks = sweep_blocks(A.shape[0])
-        self.set_operator(A.tocsr())
+        self.set_operator(A.tocsr(), None)
         self.P = None if P is None else _csr_arrays(P, dtype)
         self.R = None if R is None else _csr_arrays(R, dtype)
         n = A.shape[0]
@@ -308,22 +308,22 @@ class _Level:
         self.tmp = np.zeros(n, dtype)
 
 
-    def set_operator(self, A):
-        """The matrix this level's smoother sweeps (same size as the one it was built for)."""
+    def set_operator(self, A, layout=None):
+        """The matrix this level's smoother sweeps (same size as the one it was built for);
+        layout: how the PPE assembly stored its rows (ppe.SmootherLayout), or None."""
         self.indptr, self.cols = A.indptr, A.indices
-        split = getattr(A, "split", None)  # the PPE assembly's row layout, see above
-        ok = (split is not None and len(split[0]) == A.shape[0]
-              and split[2] == sweep_block_size(A.shape[0]))
+        ok = (layout is not None and len(layout.cross_start) == A.shape[0]
+              and layout.block_size == sweep_block_size(A.shape[0]))
         if ok:
-            dcols = split[3] if len(split) > 3 else None
+            dcols = layout.dcols
             if dcols is None or len(dcols) != A.nnz:
                 dcols = column_offsets(A.indptr, A.indices)
-            self.split = (split[0], split[1], dcols)
+            self.split = (layout.cross_start, layout.upper_start, dcols)
         else:
             self.split = None
-        ready = getattr(A, "smoother_f32", None)  # the PPE assembly writes these on the way
-        if ready is not None and ready[0].dtype == self.dtype and len(ready[0]) == A.nnz:
-            self.vals, self.inv_diag = ready
+        ready = None if layout is None else layout.vals32
+        if ready is not None and ready.dtype == self.dtype and len(ready) == A.nnz:
+            self.vals, self.inv_diag = layout.vals32, layout.inv_diag32
             return
         self.vals = np.empty(A.nnz, self.dtype)
         self.inv_diag = np.empty(A.shape[0], self.dtype)
@@ -353,13 +353,13 @@ class VCycle:
         except np.linalg.LinAlgError:
             self._coarse_inverse = np.linalg.pinv(Ac)
 
-    def set_fine_operator(self, A):
+    def set_fine_operator(self, A, layout=None):
         """Smooth the finest level with A, the matrix being solved, while the coarse levels stay
         those of the matrix the hierarchy was built from. On the wave basin's systems a kept
         hierarchy then needs as few iterations as a fresh one, step after step (T = 1.2 s
         basin at dx = 0.02 m, t = 0.5 s: 3-7 against 8-25 with the old fine matrix)."""
         if self.levels and A is not self._fine_source:
-            self.levels[0].set_operator(A)
+            self.levels[0].set_operator(A, layout)
         self._fine_source = A
 
     def _coarse_solve(self, b):

@@ -263,7 +263,8 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
              div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
              surface_pressure=None, band=(0.0, 0.0), buffers=None, hydrostatic=None,
              kernels=None):
-    """Assemble the PPE; water pockets without a free surface are set to p = 0 (see below).
+    """Assemble the PPE (a PPESystem); water pockets without a free surface are set to
+    p = 0 (see below).
 
     hydrostatic: a known pressure field p_h (one value per fluid particle) to solve for
     p - p_h instead of p; the surface values, the pinned rows and the solution's meaning shift
@@ -282,17 +283,17 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
     extra = extra + (float(band[0]), float(band[1]) if div_r is not None else 0.0,
                      np.zeros(n_fluid) if surface_pressure is None else surface_pressure,
                      np.zeros(n_fluid) if hydrostatic is None else hydrostatic)
-    A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
+    system = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
                        wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
-    floating = unanchored_rows(A, A.anchored)
+    floating = unanchored_rows(system.matrix, system.anchored)
     if len(floating):
         # A pocket of water touching only walls (a few particles trapped in a corner, or spray
         # caught between walls) has a pure-Neumann block: singular, and CG diverges on it.
         # Such pockets are tiny; treat them as free surface.
         surface[floating] = 1
-        A, rhs = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                           wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
-    return A, rhs
+        system = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id,
+                           g, wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
+    return system
 
 
 def hydrostatic_pressure(pos, n_fluid, rho0, g, level, out=None):
@@ -349,6 +350,40 @@ def _density_args(n_fluid, kernel_density, div_r, density_relaxation):
     if kernel_density is None or density_relaxation == 0.0:
         return np.ones(n_fluid), dr, 0.0
     return kernel_density, dr, float(density_relaxation)
+
+
+@dataclass
+class SmootherLayout:
+    """How the assembly stored each row for the CPU multigrid's finest smoother (multigrid.py):
+    [diagonal | columns in the row's smoother block below it | columns outside the block |
+    columns in the block above it]. cross_start and upper_start: where the third and fourth
+    parts start (per row); block_size: rows per smoother block; dcols: the columns as offsets
+    j - i (None: derived from the matrix); vals32, inv_diag32: the coefficients and inverse
+    diagonal in float32, written on the way (None: converted from the matrix)."""
+    cross_start: np.ndarray
+    upper_start: np.ndarray
+    block_size: int
+    dcols: np.ndarray | None = None
+    vals32: np.ndarray | None = None
+    inv_diag32: np.ndarray | None = None
+
+
+@dataclass
+class PPESystem:
+    """The assembled pressure Poisson system, whatever solves it: the CSR matrix over the
+    fluid particles (float32 coefficients), the right-hand side, which rows reach a Dirichlet
+    row (`anchored`; a block without one is singular), and the CPU smoother's layout of the
+    rows. A solver takes what it needs: the CPU multigrid the layout, the CUDA one the CSR
+    arrays (isph/cuda_pcg.py)."""
+    matrix: sp.csr_matrix
+    rhs: np.ndarray
+    anchored: np.ndarray
+    layout: SmootherLayout | None = None
+
+    @property
+    def dirichlet(self) -> np.ndarray:
+        """Rows that hold a Dirichlet condition (a single, diagonal entry)."""
+        return np.diff(self.matrix.indptr) == 1
 
 
 class AssemblyBuffers:
@@ -408,12 +443,8 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if small else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False
-    # carried on the matrix so that they go wherever it goes (and die with it); anything that
-    # builds a new matrix from A loses them and the smoother converts that matrix itself
-    A.smoother_f32 = (vals, inv_diag32)
-    A.split = (low, cross, block_size, dcols)
-    A.anchored = anchored
-    return A, rhs
+    return PPESystem(A, rhs, anchored, SmootherLayout(low, cross, block_size, dcols, vals,
+                                                      inv_diag32))
 
 
 @njit(parallel=True, cache=True)
@@ -431,21 +462,21 @@ def _jacobi_sweep(indptr, cols, vals, rhs, p, p_new):
         p_new[i] = s / diag
 
 
-def _smoothed_aggregation(A_sorted):
+def _smoothed_aggregation(A_sorted, max_coarse=500):
     """pyamg's smoothed-aggregation hierarchy as the solver uses it. Energy-minimising
     prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's systems at dx = 0.01 m
     (62,500 unknowns), with a cheaper setup (docs/performance.md)."""
     import pyamg
 
-    return pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric", max_coarse=500,
-                                             smooth="energy")
+    return pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric",
+                                             max_coarse=max_coarse, smooth="energy")
 
 
-def _smoothed_aggregation_finite(A_sorted):
+def _smoothed_aggregation_finite(A_sorted, max_coarse=500):
     """The hierarchy of _smoothed_aggregation, or None where any level holds a non-finite value
     (pyamg only warns of an overflow and goes on)."""
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        ml = _smoothed_aggregation(A_sorted)
+        ml = _smoothed_aggregation(A_sorted, max_coarse)
     for lv in ml.levels:
         for M in (lv.A, getattr(lv, "P", None)):
             if M is not None and not np.isfinite(M.data).all():
@@ -465,11 +496,19 @@ class SolveInfo:
 
 
 class PressureSolver:
+    """The pressure solve: CG preconditioned by a multigrid V-cycle on a kept pyamg hierarchy
+    ("amg"; on device "cuda" the cycle and CG run on the GPU, isph/cuda_pcg.py, the hierarchy's
+    setup and the fallbacks on the host), CG with a diagonal preconditioner ("jacobi_cg") or
+    Jacobi iterations ("jacobi")."""
+
     def __init__(self, method: str = "amg", tolerance: float = 1e-6, max_iterations: int = 2000,
-                 rebuild_factor: float = 1.5):
+                 rebuild_factor: float = 1.5, device: str = "cpu", max_coarse: int = 500):
         if method not in ("amg", "jacobi_cg", "jacobi"):
             raise ValueError(f"unknown pressure solver {method!r}")
         self.method = method
+        self.device = device
+        self.max_coarse = max_coarse
+        self._layout = None
         self.tolerance = tolerance
         self.max_iterations = max_iterations
         self.rebuild_factor = rebuild_factor
@@ -523,7 +562,7 @@ class PressureSolver:
                 np.random.seed(12345)
                 A_sorted = A.astype(dtype)  # a copy (indices too), sorted in place
                 A_sorted.sort_indices()
-                ml = _smoothed_aggregation_finite(A_sorted)
+                ml = _smoothed_aggregation_finite(A_sorted, self.max_coarse)
                 if ml is not None:
                     break
                 if dtype is np.float32:
@@ -531,7 +570,12 @@ class PressureSolver:
             else:
                 raise PressureSolveError("multigrid setup gave non-finite levels in float64 too")
             self._ml = ml
-            self._vcycle = VCycle(self._ml)
+            if self.device == "cuda":
+                from .cuda_pcg import CudaVCycle
+
+                self._vcycle = CudaVCycle(ml)
+            else:
+                self._vcycle = VCycle(ml)
             # the sorted copy, which pyamg keeps as its finest level anyway: keeping the
             # assembled matrix instead held a second full matrix alive until the next rebuild
             # (at 10^6 particles 2438 against 2380 bytes a particle); a hierarchy rebuilt
@@ -542,11 +586,20 @@ class PressureSolver:
         self.setups += 1
 
     def _amg_cg(self, A, b, x0):
-        """CG preconditioned by the kept hierarchy's V-cycle (multigrid.VCycle)."""
+        """CG preconditioned by the kept hierarchy's V-cycle (multigrid.VCycle, or on the GPU
+        cuda_pcg.CudaVCycle)."""
         bnorm = np.linalg.norm(b)
         if bnorm == 0.0:
             return np.zeros_like(b), 0, 0.0
-        self._vcycle.set_fine_operator(A)
+        if self.device == "cuda":
+            from .cuda_pcg import DeviceCSR, cuda_pcg
+
+            A_dev = self._vcycle.set_fine_operator(DeviceCSR.from_scipy(A))
+            x, it, res = cuda_pcg(A_dev, np.asarray(b, dtype=np.float64),
+                                  np.asarray(x0, dtype=np.float64), self._vcycle,
+                                  self.tolerance, self.max_iterations)
+            return x.copy_to_host(), it, res
+        self._vcycle.set_fine_operator(A, self._layout)
         info = {}
         x, it = pcg(A, b, x0, self._vcycle.apply, self.tolerance, self.max_iterations,
                     self._vcycle.apply_with_product, info)
@@ -569,7 +622,10 @@ class PressureSolver:
         res = np.linalg.norm(b - A @ x) / bnorm
         return x, it[0], res
 
-    def solve(self, A, b, x0) -> tuple[np.ndarray, SolveInfo]:
+    def solve(self, A, b, x0, layout: SmootherLayout | None = None) -> tuple[np.ndarray, SolveInfo]:
+        """A x = b from x0; layout: the assembly's row layout of A for the CPU smoother
+        (PPESystem.layout; kept for the solve_more calls on the same matrix)."""
+        self._layout = layout
         rebuilt = False
         if self.method == "amg":
             # Rebuild before this solve if the last one showed the kept hierarchy going stale;

@@ -22,17 +22,14 @@ import numpy as np
 from numba import njit, prange
 
 from ..bodies.paddle import PaddleMotion
-from ..bodies.plate import PlateBody, initial_centre, plate_reference_points
-from ..bodies.plate_contact import PlateContact
-from ..bodies.plate_fracture import min_piece_length, settle_time, split_body, split_station
-from ..bodies.plate_group import PlateGroup
-from ..backends import launchers
-from ..bodies.plate_coupling import generalised, interface_factor
+from ..bodies.floating import FloatingPlates
+from ..backends import assign, launchers, to_host
+from ..bodies.plate_coupling import interface_factor
 from ..geometry import still_level
 from ..case.schema import Case
-from ..kernels import KERNEL_IDS, SUPPORT, lattice_kernel_sum
+from ..kernels import SUPPORT, lattice_kernel_sum
 from ..neighbours import CellGrid
-from ..particles import PADDLE, PLATE, WALL, Particles
+from ..particles import PADDLE, Particles
 from .free_surface import DENSITY, DIVERGENCE
 from .ppe import AssemblyBuffers, PressureSolver, assemble, hydrostatic_pressure, surface_pressure
 from .shifting import SHIFTING_LAWS, max_stable_diffusivity
@@ -42,8 +39,6 @@ from .timestep import gravity_wave_limit, stable_dt
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
 SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's accelerations may add
-DIRECT_ADDED_MASS_COLUMNS = 24  # added-mass columns from which one LU serves them all
-DIRECT_ADDED_MASS_UNKNOWNS = 30_000  # and fluid particles up to which (measured at 15,500)
 
 
 @njit(parallel=True, cache=True)
@@ -100,15 +95,25 @@ def _max_paddle_speed(paddle, end_time: float) -> float:
 
 
 class ISPHStep:
+    # What persists from one step to the next (checkpoints save and restore these, host copies
+    # of device arrays): the last accelerations (the next step's skins), the effective
+    # viscosity (the next step's dt), the kept neighbour list's build state, the paddle's
+    # particle offsets; the intermediate fields are rewritten before they are read, and are
+    # kept so that a checkpoint shows the last step's. Everything else is derived from the case.
+    STATE_ARRAYS = ("acc", "nu_eff", "_nb_pos", "_nb_skin", "_paddle_offset", "div_u",
+                    "rho_star", "normal", "correction", "kernel_density", "_relative_density",
+                    "shift", "shift_dvel", "pos_star", "vel_star", "_hydrostatic", "_departure")
+    STATE_SCALARS = ("u_max", "_nb_radius")  # and _paddle_speed_max (load_state)
+
     def __init__(self, case: Case, particles: Particles, paddle: PaddleMotion | None = None):
         self.case = case
         self.p = particles
-        self.h = case.h
-        self.kernel_id = KERNEL_IDS[case.resolution.kernel]
+        self.disc = disc = particles.discretisation
+        self.h = disc.h
+        self.kernel_id = disc.kernel_id
         # the shift is an explicit diffusion of the positions: above this D it overshoots
-        self.shift_d_max = max_stable_diffusivity(self.kernel_id, case.resolution.h_factor,
-                                                  case.resolution.dx)
-        self._interface_factor = interface_factor(self.h, case.resolution.dx, self.kernel_id)
+        self.shift_d_max = max_stable_diffusivity(self.kernel_id, disc.h_factor, disc.dx)
+        self.interface_factor = interface_factor(self.h, disc.dx, self.kernel_id)
         self.g = np.array([0.0, -case.fluid.gravity])
         # well-balanced form: the PPE solves for p - p_h, p_h = rho0 g . (r - r_level)
         self.well_balanced = case.solver.well_balanced
@@ -120,7 +125,7 @@ class ISPHStep:
         self.paddle_idx = np.nonzero(particles.kind == PADDLE)[0]
         s = case.solver
         self.solver = PressureSolver(s.pressure_solver, s.tolerance, s.max_iterations,
-                                     s.amg_rebuild_factor)
+                                     s.amg_rebuild_factor, device=s.device)
         xmin, xmax, ymin, ymax = case.domain_bounds()
         pad = 4 * self.h
         self.grid = CellGrid((xmin - pad, xmax + pad, ymin - pad, ymax + 2.0 + pad),
@@ -140,7 +145,7 @@ class ISPHStep:
         # the density-invariant source relaxes the kernel density towards the lattice's own
         # sum, not 1: towards 1 it drove a uniform expansion of every lattice (a source
         # gamma (1 - 0.99993) / dt^2 that grows as dt shrinks; tests/test_paddle.py)
-        self.lattice_density = lattice_kernel_sum(self.h, case.resolution.dx, self.kernel_id)
+        self.lattice_density = lattice_kernel_sum(self.h, disc.dx, self.kernel_id)
         self._relative_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
         self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
@@ -170,9 +175,7 @@ class ISPHStep:
         self.wave_limit = (None if gw is None else
                            gravity_wave_limit(self.h, case.fluid.gravity, self.water_height, gw))
         self._set_boundaries(0.0, particles.pos, particles.vel)
-        self.plates = None  # the case's plates, one PlateGroup
-        if case.geometry.plates:
-            self._init_plate()
+        self.floating = FloatingPlates(self) if case.geometry.plates else None
 
     # -- boundaries -------------------------------------------------------------------------
     def _set_boundaries(self, t, pos, vel, t_vel=None):
@@ -188,181 +191,66 @@ class ISPHStep:
         vel[self.paddle_idx, 1] = 0.0
         self.p.wall_acc[self.paddle_idx, 0] = self.paddle.acceleration(t_vel)
 
-    # -- plate ------------------------------------------------------------------------------
-    def _init_plate(self):
-        idx = np.nonzero(self.p.kind == PLATE)[0]
-        start, bodies, ranges = int(idx[0]), [], []
-        for spec in self.case.geometry.plates:  # geometry.plate_points: plate after plate
-            ref = plate_reference_points(spec.length, spec.thickness, self.p.dx)
-            bodies.append(PlateBody(self.case, ref,
-                                    initial_centre(self.case, still_level(self.case), spec), spec))
-            ranges.append((start, start + len(ref)))
-            start += len(ref)
-        self.plates = PlateGroup(bodies, ranges)
-        self.plate_range = self.plates.range
-        self.p.vel[slice(*self.plate_range)] = self.plates.velocities()  # a plate's initial velocity
-        self._plate_force = np.zeros((len(idx), 2))
-        self._lin_pressure = np.zeros(self.p.n)
-        self._lin_acc = np.zeros((self.p.n, 2))
-        self._set_plate_group(self.plates)
-        self.added_mass_updates = 0
-        self.added_mass_change = 0.0
-        # the splits so far, (t, plate, station, where |sigma| was largest, sigma, x, y) each;
-        # a resumed run replays them
-        self.splits: list[tuple] = []
+    # -- state (checkpoints) ---------------------------------------------------------------
+    def state(self) -> tuple[dict, dict]:
+        """The persistent arrays (host copies) and scalars, by checkpoint name."""
+        arrays = {k: to_host(getattr(self, k)) for k in self.STATE_ARRAYS if hasattr(self, k)}
+        scalars = {k: getattr(self, k) for k in self.STATE_SCALARS}
+        scalars["_paddle_speed_max"] = self._paddle_speed_max
+        if self.floating is not None:
+            fa, fs = self.floating.state()
+            arrays.update(fa)
+            scalars.update(fs)
+        return arrays, scalars
 
-    def _set_plate_group(self, group):
-        nf, nd = self.p.n_fluid, group.n_dof
-        self.plates = group
-        wall = self.p.kind == WALL
-        self.plate_contact = PlateContact(group, self.p.pos[wall], self.p.dx,
-                                          self.p.wall_normal[wall], self.p.wall_depth[wall])
-        self._plate_B = np.zeros((nf, nd))
-        self._plate_P = np.zeros((nf, nd))
-        self._plate_B_norm_ref = np.zeros(nd)  # column norms of B when M_a was last computed
-        self._plate_steps = 0  # since M_a was last computed
-        self._plate_Ma_raw = np.zeros((nd, nd))  # M_a as computed, before symmetrising
+    def load_state(self, arrays: dict, scalars: dict) -> None:
+        """Inverse of state(). Names that are not state (older checkpoints saved everything,
+        the case's constants too) are ignored: the case the run resumes with sets those."""
+        for k in self.STATE_ARRAYS:
+            if k in arrays:
+                assign(self, k, arrays[k])
+        for k in self.STATE_SCALARS:
+            if k in scalars:
+                setattr(self, k, scalars[k])
+        # the paddle's largest speed over the run so far enters every CFL step: the resumed
+        # run keeps the value it was started with (a shorter --end-time gave a smaller one and
+        # other steps), or the new end time's where that is larger
+        if "_paddle_speed_max" in scalars:
+            self._paddle_speed_max = max(self._paddle_speed_max, float(scalars["_paddle_speed_max"]))
+        if self.floating is not None:
+            self.floating.load_state(arrays, scalars)
+
+    # -- plates (bodies/floating.py) ----------------------------------------------------------
+    @property
+    def plates(self):
+        """The case's plates, one PlateGroup (None without plates)."""
+        return None if self.floating is None else self.floating.group
+
+    @property
+    def plate_range(self):
+        return self.floating.range
+
+    @property
+    def plate_contact(self):
+        return self.floating.plate_contact
+
+    @property
+    def splits(self) -> list:
+        return self.floating.splits
+
+    @property
+    def added_mass_updates(self) -> int:
+        return self.floating.added_mass_updates
+
+    @property
+    def added_mass_change(self) -> float:
+        return self.floating.added_mass_change
 
     def split_plate(self, i: int, s_b: float, t: float) -> None:
-        """Plate i split at station s_b at time t into two plates (bodies/plate_fracture.py);
-        the added mass of the new stack is computed on the next step."""
-        body = self.plates.bodies[i]
-        pieces = split_body(self.case, body, s_b, min_piece_length(body.spec, self.p.dx))
-        for piece, _ in pieces:
-            piece.born = t
-        self._set_plate_group(self.plates.split(i, pieces))
-        self._plate_steps = 10 ** 9  # due: the pieces have no added mass yet
-
-    def _fracture(self, t: float) -> None:
-        """Each plate whose stress exceeds its strength splits where |sigma| is largest; a
-        piece's stress is checked once it has settled (settle_time)."""
-        for i in range(len(self.plates.bodies)):  # the pieces go to the end, past this range
-            body = self.plates.bodies[i]
-            strength = body.spec.fracture_strength
-            if strength is None or t < body.born + settle_time(body):
-                continue
-            sig, s = body.largest_stress()
-            if abs(sig) <= strength:
-                continue
-            s_b = split_station(body, s, min_piece_length(body.spec, self.p.dx))
-            if s_b is None:
-                continue
-            th = body.q[body.i_pitch]
-            c = body.centre()
-            x, y = c[0] + math.cos(th) * s_b, c[1] + math.sin(th) * s_b
-            self.splits.append((t, i, s_b, s, sig, x, y))
-            self.split_plate(i, s_b, t)
+        self.floating.split(i, s_b, t)
 
     def _plate_speed(self) -> float:
-        if self.plates is None:
-            return 0.0
-        a, b = self.plate_range
-        return float(np.sqrt((self.p.vel[a:b] ** 2).sum(axis=1)).max(initial=0.0))
-
-    def _plate_predict(self, dt):
-        """Plate particles to the pressure solve's configuration, with the last acceleration
-        as the guess of this step's."""
-        pl, (a, b), p = self.plates, self.plate_range, self.p
-        self._q_mid = pl.q + self.theta * dt * pl.qd
-        self._phi = pl.phi(self._q_mid)
-        self._qdd_guess = pl.qdd.copy()
-        self.pos_star[a:b] = pl.positions(self._q_mid)
-        p.wall_acc[a:b] = pl.accelerations(self._qdd_guess, self._q_mid)
-        # v^{n+1} of the guess; the generic wall line then leaves v^n + dt (g - centripetal)
-        self.vel_star[a:b] = p.vel[a:b] + dt * p.wall_acc[a:b]
-
-    def _plate_forces(self, pressure, wall_acc, linear_only, nbrs):
-        a, b = self.plate_range
-        p = self.p
-        gx, gy = (0.0, 0.0) if linear_only else (self.g[0], self.g[1])
-        self.kernels.plate_pair_forces(
-            self.pos_star, p.vel, pressure, p.n_fluid, a, b, nbrs.offsets, nbrs.indices, self.h,
-            self.kernel_id, p.volume, p.rho0, gx, gy, wall_acc, 0.0 if linear_only else self.nu,
-            self.nu_eff, self._interface_factor, self._plate_force)
-        return generalised(self._plate_force, self._phi)
-
-    def _sensitivity_change(self, norms: np.ndarray) -> np.ndarray:
-        """Relative change of the norm of each rigid-body column of B since M_a was computed
-        (zero for the elastic columns): when water runs on to or off the plate its added mass
-        changes within a few steps (by a third in ~10 steps as an end dives in), faster than a
-        fixed refresh follows. The norm follows the wetted length; single entries (and the
-        elastic columns) change by 10-20 % a step as particles move past each other, which
-        would trigger every step."""
-        rigid = self.plates.rigid_columns
-        ref = self._plate_B_norm_ref[rigid]
-        change = np.zeros(len(norms))
-        change[rigid] = np.abs(norms[rigid] - ref) / np.maximum(ref, 1e-300)
-        return change
-
-    def _direct_added_mass(self, n_columns: int) -> bool:
-        """Whether one LU factorisation of the pressure matrix should serve the added mass's
-        columns (PressureSolver.solve_many) instead of a warm-started Krylov solve each: at
-        15,500 unknowns the factorisation cost 0.30 s, a back-solve 4 ms and a Krylov solve
-        17 ms (bench/added_mass.py), so it pays from about 24 columns; the factorisation
-        grows faster with the unknowns than a solve does (its fill), so not beyond
-        DIRECT_ADDED_MASS_UNKNOWNS. One plate (at most a few dozen coordinates) keeps its
-        Krylov solves, as before several plates."""
-        return (len(self.plates) > 1 and n_columns >= DIRECT_ADDED_MASS_COLUMNS
-                and self.p.n_fluid <= DIRECT_ADDED_MASS_UNKNOWNS)
-
-    def _update_added_mass(self, A, nbrs, columns=None):
-        """M_a from the pressure solve, all columns, or only `columns` (the coordinates of the
-        plates whose wetted length changed): its other entries are kept from the last refresh,
-        and the refreshed columns give the rows as well (M_a is symmetric)."""
-        pl, (a, b), p = self.plates, self.plate_range, self.p
-        nf = p.n_fluid
-        if columns is None:
-            cols = range(pl.n_dof)
-            Ma = np.zeros((pl.n_dof, pl.n_dof))
-            self.solver.solve_many(A, self._plate_B, self._plate_P, self._direct_added_mass(pl.n_dof))
-        else:
-            cols = columns
-            Ma = self._plate_Ma_raw.copy()
-            P = self._plate_P[:, cols]
-            self.solver.solve_many(A, self._plate_B[:, cols], P, self._direct_added_mass(len(cols)))
-            self._plate_P[:, cols] = P
-        for k in cols:
-            self._lin_pressure[:nf] = self._plate_P[:, k]
-            self._lin_acc[a:b] = self._phi[:, k, :]
-            Ma[:, k] = -self._plate_forces(self._lin_pressure, self._lin_acc, True, nbrs)
-        if columns is not None:
-            Ma[cols, :] = Ma[:, cols].T
-        self._plate_Ma_raw[...] = Ma
-        pl.set_added_mass(Ma)
-        self.added_mass_updates += 1
-
-    def _plate_solve(self, A, rhs, pres, dt, nbrs, dwr):
-        """Advance the plate with the fluid force; return the pressure consistent with it."""
-        pl, (a, b), p = self.plates, self.plate_range, self.p
-        added = pl.coupling == "added_mass"
-        if added:
-            self.kernels.rhs_sensitivity(self.pos_star, p.n_fluid, a, b, nbrs.offsets,
-                                         nbrs.indices, dwr, p.surface, self.rho_star, p.rho0,
-                                         p.mass, self.h, self._phi, self._plate_B)
-            self._plate_B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
-            self._plate_steps += 1
-            norms = np.sqrt((self._plate_B ** 2).sum(axis=0))
-            change = self._sensitivity_change(norms)
-            self.added_mass_change = float(change.max(initial=0.0))
-            changed = [sl for sl in pl.slices if change[sl].max() > pl.added_mass_tolerance]
-            if self._plate_steps >= pl.added_mass_interval or (changed and len(pl) == 1):
-                self._update_added_mass(A, nbrs)
-                self._plate_B_norm_ref[:] = norms
-                self._plate_steps = 0
-            elif changed:  # several plates: refresh those whose wetted length changed
-                cols = np.concatenate([np.arange(sl.start, sl.stop) for sl in changed])
-                self._update_added_mass(A, nbrs, cols)
-                self._plate_B_norm_ref[cols] = norms[cols]
-        p.pressure[: p.n_fluid] = pres + self._hydrostatic  # the forces need p itself
-        Q = self._plate_forces(p.pressure, p.wall_acc, False, nbrs)
-        qd_old = pl.qd.copy()
-        pl.advance(Q, self._qdd_guess, dt)
-        if not added:
-            return pres, 0
-        dq = pl.qdd - self._qdd_guess
-        p.wall_acc[a:b] = pl.accelerations(pl.qdd, self._q_mid, qd_old)
-        pres, info = self.solver.solve_more(A, rhs + self._plate_B @ dq, pres + self._plate_P @ dq)
-        return pres, info.iterations
+        return 0.0 if self.floating is None else self.floating.speed()
 
     # -- time step --------------------------------------------------------------------------
     def stable_dt(self) -> tuple[float, str]:
@@ -403,8 +291,8 @@ class ISPHStep:
         k.predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
                   self.g[0], self.g[1], dt, self.theta, self.vel_star, self.pos_star)
         self._set_boundaries(t + self.theta * dt, self.pos_star, self.vel_star, t_vel=t + dt)
-        if self.plates is not None:
-            self._plate_predict(dt)
+        if self.floating is not None:
+            self.floating.predict(dt)
         # Walls show the fluid the intermediate velocity that their mirrored (hydrostatic in the
         # wall frame) pressure will correct back to the wall velocity, so that water at rest on
         # a wall is a discrete solution and only relative motion creates a divergence.
@@ -435,7 +323,7 @@ class ISPHStep:
             self._hydrostatic[:] = 0.0
             g_ppe = self.g
         hyd = self._hydrostatic
-        A, b = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
+        system = assemble(self.pos_star, nf, nbrs, dwr, p.surface, self.rho_star, rho0, mass, h, kid,
                         g_ppe, p.wall_acc, self.div_u, dt, self._relative_density, p.div_r,
                         relaxation,
                         surface_pressure(self.normal, p.div_r, nf, rho0, self.g, p.dx)
@@ -444,13 +332,14 @@ class ISPHStep:
                         if s.free_surface == "divergence" else (0.0, 0.0),
                         buffers=self._ppe_buffers, hydrostatic=hyd if self.well_balanced else None,
                         kernels=self.kernels)
+        A, b = system.matrix, system.rhs
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
         x0 = np.where(p.surface[:nf] == 1, b, p.pressure[:nf] - hyd)
-        pres, info = self.solver.solve(A, b, x0)
+        pres, info = self.solver.solve(A, b, x0, system.layout)
         iterations = info.iterations
-        if self.plates is not None:
-            pres, extra = self._plate_solve(A, b, pres, dt, nbrs, dwr)
+        if self.floating is not None:
+            pres, extra = self.floating.solve(A, b, pres, dt, nbrs, dwr)
             iterations += extra
         p.pressure[:nf] = pres + hyd
         self._departure[:nf] = pres
@@ -489,12 +378,8 @@ class ISPHStep:
                 p.vel[:nf] += self.shift_dvel
             k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
                            p.wall_depth)
-        if self.plates is not None:
-            a, b = self.plate_range
-            self.plate_contact.resolve(dt)
-            self._fracture(t + dt)
-            p.pos[a:b] = self.plates.positions()
-            p.vel[a:b] = self.plates.velocities()
+        if self.floating is not None:
+            self.floating.finish(dt, t + dt)
         tm["corrector"] = time.perf_counter() - t4
         tm["total"] = time.perf_counter() - t0
         self.stats = StepStats(dt=dt, iterations=iterations, residual=info.residual,
