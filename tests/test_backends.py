@@ -1,6 +1,6 @@
 """The backend value: the CUDA backend's step against the CPU backend's, under numba's CUDA
 simulator, on a small wave case with a paddle and a small plate case (10 steps each); the
-device choice on the command line.
+device choice on the command line; a checkpoint of one backend resumed on the other.
 
 The simulator runs the CUDA launchers' threads in Python over the same per-particle bodies, so
 the two backends must agree to round-off (the same arithmetic in the same order: expected
@@ -87,6 +87,34 @@ SCRIPT = textwrap.dedent("""
             qa, qb = np.asarray(pa.q), np.asarray(pb.q)
             assert np.abs(qa).max() > 0, "the plate did not move"
             worst = max(worst, float(np.abs(qa - qb).max() / np.abs(qa).max()))
+    # a checkpoint of one backend resumed on the other: from the CPU run's checkpoint at
+    # 0.008 s on the CUDA backend, from that one's checkpoint at 0.016 s on the CPU again,
+    # to 0.024 s, against the CPU run straight through
+    import shutil
+    from pathlib import Path
+    from overwash.checkpoint import list_checkpoints
+    base = Path(sys.argv[1])
+    ref = Simulation(loads_case(WAVE, overrides={"output.checkpoint_interval": 0.008,
+                                                 "output.checkpoints_kept": 10,
+                                                 "time.end_time": 0.024}),
+                     base / "ref", progress=False)
+    ref.run()
+    source = list_checkpoints(base / "ref")[0]  # t = 0.008 s
+    for device in ("cuda", "cpu"):
+        hop = base / f"hop_{device}"
+        (hop / "checkpoints").mkdir(parents=True)
+        shutil.copy2(source, hop / "checkpoints" / source.name)
+        shutil.copy2(base / "ref" / "case.toml", hop / "case.toml")
+        sim = Simulation.resume(hop, progress=False, overrides={"solver.device": device})
+        assert sim.step.solver.device == device
+        sim.run()
+        source = list_checkpoints(hop)[-2]  # the CUDA run's checkpoint at 0.016 s
+    assert sim.iteration == ref.iteration and abs(sim.t - ref.t) < 1e-12
+    worst_resume = 0.0
+    for field in ("pos", "vel", "pressure"):
+        x, y = getattr(ref.particles, field), getattr(sim.particles, field)
+        worst_resume = max(worst_resume, float(np.abs(x - y).max() / np.abs(x).max()))
+    print(f"worst_resume={worst_resume:.3e}")
     print(f"worst={worst:.3e}")
 """)
 
@@ -98,6 +126,9 @@ def test_cuda_backend_steps_as_the_cpu_backend_under_the_simulator(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     worst = float(r.stdout.strip().split("worst=")[-1])
     assert worst <= 1e-12, worst
+    # checkpoints hold host copies of the step's state: a run hops between backends
+    worst_resume = float(r.stdout.split("worst_resume=")[1].split()[0])
+    assert worst_resume <= 1e-12, worst_resume
 
 
 def test_device_cuda_without_a_gpu_is_one_line_and_exit_2(tmp_path):
