@@ -88,3 +88,38 @@ def test_shift_diffusivity_cap_stops_the_growth():
     assert d_max == pytest.approx(1.5 * DX * DX / 8.3317, rel=1e-4)  # 0.125 h^2
     assert _lattice_mode_after_shift(100.0, d_max) == pytest.approx(-0.5, abs=2e-3)
     assert _lattice_mode_after_shift(100.0) < -10
+
+
+def test_local_velocity_law_uses_the_fastest_neighbour_and_vanishes_at_rest():
+    """'velocity_local': D = c h dt max_j |u_j| over the particle and its neighbours. A jittered
+    patch where one particle moves: the velocity law shifts only that particle, the local law
+    its neighbours too, each by the velocity law's shift for that speed; at rest both vanish."""
+    from overwash.isph.shifting import VELOCITY, VELOCITY_LOCAL
+
+    rng = np.random.default_rng(5)
+    n_side = 20
+    g = (np.arange(n_side) + 0.5) * DX
+    X, Y = np.meshgrid(g, g)
+    pos = np.ascontiguousarray(np.column_stack([X.ravel(), Y.ravel()])
+                               + rng.uniform(-0.1, 0.1, (n_side**2, 2)) * DX)
+    n, h, kid, vol = len(pos), 1.2 * DX, KERNEL_IDS["sinc5"], DX * DX
+    fast = n_side * (n_side // 2) + n_side // 2  # a particle in the middle
+    out = {}
+    for name, vel_fast in (("rest", 0.0), ("moving", 1.0)):
+        vel = np.zeros((n, 2))
+        vel[fast, 0] = vel_fast
+        nb, div_r, normal, surface, corr = _surface_pass(pos, vel, n_side * DX, h, kid, vol)
+        for law in (VELOCITY, VELOCITY_LOCAL):
+            s, dv = np.zeros((n, 2)), np.zeros((n, 2))
+            shift(pos, vel, n, nb.offsets, nb.indices, h, kid, vol, DX, law, 2.0, 1e-3, div_r,
+                  surface, normal, corr, False, s, dv)
+            out[name, law] = np.linalg.norm(s, axis=1)
+    assert np.all(out["rest", VELOCITY] == 0.0) and np.all(out["rest", VELOCITY_LOCAL] == 0.0)
+    moved_v = out["moving", VELOCITY] > 0
+    moved_l = out["moving", VELOCITY_LOCAL] > 0
+    assert np.flatnonzero(moved_v).tolist() == [fast]
+    d = np.hypot(*(pos - pos[fast]).T)
+    within = d < 2 * h  # the support of sinc5 is 2h
+    assert np.array_equal(moved_l, within & (out["moving", VELOCITY_LOCAL] > 0))
+    assert moved_l.sum() > 10 and not moved_l[d > 2 * h].any()
+    assert out["moving", VELOCITY_LOCAL][fast] == out["moving", VELOCITY][fast]

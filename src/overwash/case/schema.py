@@ -352,12 +352,14 @@ class Solver(_Strict):
     )
     surface_viscosity: Bool = Field(True, description="extra free-surface viscosity of Eq. 39")
     shifting: Bool = Field(True, description="Lind et al. (2012) particle shifting with free-surface correction")
-    shifting_law: Literal["velocity", "lind"] = Field(
+    shifting_law: Literal["velocity", "velocity_local", "lind"] = Field(
         "velocity",
-        description="'velocity': D = c h |u| dt (Skillen et al. 2013); 'lind': D = c h^2 (Lind et al. 2012)",
+        description="'velocity': D = c h |u| dt (Skillen et al. 2013); 'velocity_local': the "
+        "same with the largest speed among the particle and its neighbours; 'lind': D = c h^2 "
+        "(Lind et al. 2012)",
     )
     shifting_coefficient: Real | None = Field(
-        None, ge=0, description="c in the shifting law; default 2 for 'velocity', 0.5 for 'lind'"
+        None, ge=0, description="c in the shifting law; default 2 for the velocity laws, 0.5 for 'lind'"
     )
     free_surface_band: Real = Field(
         0.2, ge=0, le=0.5,
@@ -374,7 +376,7 @@ class Solver(_Strict):
         if self.free_surface_threshold is None:
             self.free_surface_threshold = 1.5 if self.free_surface == "divergence" else 0.9
         if self.shifting_coefficient is None:
-            self.shifting_coefficient = 2.0 if self.shifting_law == "velocity" else 0.5
+            self.shifting_coefficient = 0.5 if self.shifting_law == "lind" else 2.0
         return self
 
 

@@ -1,7 +1,10 @@
 """Particle shifting (Lind et al. 2012, J. Comput. Phys. 231:1499).
 
-dr_i = -D grad C_i with D = coefficient * h^2 (law "lind"), or D = coefficient * h |u_i| dt
-(law "velocity", Skillen et al. 2013, which vanishes in water at rest), and the anti-clumping form
+dr_i = -D grad C_i with D = coefficient * h^2 (law "lind"), D = coefficient * h |u_i| dt
+(law "velocity", Skillen et al. 2013, which vanishes in water at rest), or D = coefficient * h
+max_j |u_j| dt over i and its neighbours within the support (law "velocity_local": as
+"velocity", but a slow particle beside fast ones is shifted at their rate; docs/numerics.md,
+"Particle shifting"), and the anti-clumping form
 grad C_i = sum_j V_j [1 + R (W_ij / W(dx))^n] grad W_ij, R = 0.2, n = 4. Near the free surface
 (div r < 1.7, or flagged) only the tangential part is kept, so the surface does not lose
 volume; isolated splash particles (div r < 1) are not shifted; |dr| <= 0.2 dx. Boundary
@@ -33,7 +36,8 @@ SURFACE_BAND = 1.7
 MAX_SHIFT = 0.2  # in units of dx
 LIND = 0  # D = coefficient h^2 (Lind et al. 2012)
 VELOCITY = 1  # D = coefficient h |u_i| dt (Skillen et al. 2013; DualSPHysics, coefficient 2)
-SHIFTING_LAWS = {"lind": LIND, "velocity": VELOCITY}
+VELOCITY_LOCAL = 2  # D = coefficient h max_j |u_j| dt, j = i and its neighbours
+SHIFTING_LAWS = {"lind": LIND, "velocity": VELOCITY, "velocity_local": VELOCITY_LOCAL}
 
 
 @lru_cache(maxsize=None)
@@ -101,11 +105,7 @@ def shift_over(lo, hi, fields, nbrs, prm):
     offsets, indices = nbrs
     h, kernel_id, vol, dx, law, coefficient, dt, taylor, d_max, inv_w_dx = prm
     for i in range(lo, hi):
-        if law == LIND:
-            D = coefficient * h * h
-        else:
-            D = coefficient * h * dt * math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-        D = min(D, d_max)
+        speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
         shift_out[i, 0] = 0.0
         shift_out[i, 1] = 0.0
         dvel_out[i, 0] = 0.0
@@ -126,6 +126,9 @@ def shift_over(lo, hi, fields, nbrs, prm):
             if r2 <= 0.0:
                 continue
             w, dw = kernel_w_dwr(r2, h, kernel_id)  # W and dW/dr / r
+            if law == VELOCITY_LOCAL and w > 0.0:
+                uj = math.sqrt(vel[j, 0] ** 2 + vel[j, 1] ** 2)
+                speed = uj if uj > speed else speed
             f = 1.0 + R_ANTICLUMP * (w * inv_w_dx) ** N_ANTICLUMP
             gx += vol * f * dw * rx
             gy += vol * f * dw * ry
@@ -138,6 +141,8 @@ def shift_over(lo, hi, fields, nbrs, prm):
                 uxy += dux * dwy
                 uyx += duy * dwx
                 uyy += duy * dwy
+        D = coefficient * h * h if law == LIND else coefficient * h * dt * speed
+        D = D if D < d_max else d_max
         sx = -D * gx
         sy = -D * gy
         if surface[i] == 1 or div_r[i] < SURFACE_BAND:
