@@ -104,6 +104,7 @@ def main(argv=None):
                          "beach reflection could reach the gauges)")
     a = ap.parse_args(argv)
     from overwash.case.loader import CaseError, parse_overrides
+    from overwash.guards import RunStopped
     from overwash.theory import NoSteadyWave, stream_function_wavelength
 
     try:
@@ -113,7 +114,7 @@ def main(argv=None):
         return 2
 
     a.out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, stopped = [], []
     for name in a.cases:
         spec = CASES[name]
         run = {}
@@ -124,6 +125,10 @@ def main(argv=None):
             except CaseError as exc:
                 print(exc, file=sys.stderr)
                 return 2
+            except RunStopped as exc:  # a guard stopped the run: say so, measure the others
+                print(f"{name}: run stopped: {exc}", file=sys.stderr)
+                stopped.append(name)
+                continue
         res, snap, case = analyse(name, spec, a.out / name, a.transient_periods)
         res.update(run)
         T = spec["period"]
@@ -181,6 +186,9 @@ def main(argv=None):
         print(f"small_amplitude_max_rel_error_crest_to_trough_inviscid_theory={worst_i:.4f}")
         worst = max(max(abs(r["err_lam"]), abs(r["err_A_1st_viscous"])) for r in small)
         print(f"small_amplitude_max_rel_error={worst:.4f}")
+    if stopped:
+        print(f"stopped by a guard (not measured): {', '.join(stopped)}")
+        return 1
     return 0
 
 
