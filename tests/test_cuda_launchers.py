@@ -44,7 +44,7 @@ SCRIPT = textwrap.dedent("""
         sf = [np.zeros(n), np.zeros(n), np.zeros(n), np.zeros((n, 2)), surface.copy(),
               np.zeros((n, 4)), np.zeros(nb.n_pairs, dtype=np.float32), np.zeros(n)]
         fs.surface_pass(ps, vs, nf, nb.offsets, nb.indices, h, kid, vol, 1000.0, 1e-3, 0, 1.5,
-                        *sf)
+                        *sf, True)  # with the umbrella scan
         corr, rho_star, dwr = sf[5], sf[1], sf[6]
         acc = np.zeros((n, 2))
         co.pressure_acceleration(ps, pressure, nf, nb.offsets, nb.indices, dwr, h, kid, vol * 1000,

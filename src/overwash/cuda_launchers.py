@@ -144,10 +144,10 @@ def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, 
 
 def surface_pass(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion,
                  threshold, div_u, rho_star, div_r, normal, surface, correction, dwr,
-                 kernel_density):
+                 kernel_density, scan=False):
     _surface_kernel[_blocks(n_fluid), THREADS](n_fluid, *surface_bundles(
         pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, rho0, dt, criterion, threshold,
-        div_u, rho_star, div_r, normal, surface, correction, dwr, kernel_density))
+        div_u, rho_star, div_r, normal, surface, correction, dwr, kernel_density, scan))
 
 
 def pressure_acceleration(pos_star, pressure, n_fluid, offsets, indices, dwr, h, kernel_id, mass,

@@ -310,6 +310,13 @@ class Solver(_Strict):
     free_surface_threshold: Real | None = Field(
         None, gt=0, description="default 1.5 for 'divergence', 0.9 for 'density'"
     )
+    free_surface_scan: Bool = Field(
+        False,
+        description="also take a particle that the threshold leaves inside for free surface when "
+        "the cone of its support along its outward normal holds no fluid or wall particle "
+        "(Marrone et al. 2010's umbrella scan): thin, squeezed sheets on walls and plates, whose "
+        "wall particles and crowding fill div r",
+    )
     surface_pressure: Literal["zero", "offset"] = Field(
         "offset",
         description="Dirichlet value on free-surface particles: 'offset' rho g dx/2 along the "

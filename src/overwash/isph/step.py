@@ -301,7 +301,7 @@ class ISPHStep:
         k.surface_pass(self.pos_star, self.vel_star, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
                        rho0, dt, criterion, s.free_surface_threshold, self.div_u, self.rho_star,
                        p.div_r, self.normal, p.surface, self.correction, dwr,
-                       self.kernel_density)
+                       self.kernel_density, s.free_surface_scan)
         tm["predictor"] = time.perf_counter() - t1
 
         t2 = time.perf_counter()
