@@ -99,7 +99,8 @@ SCRIPT = textwrap.dedent("""
         dirichlet = 50.0 * surf[:nf].astype(float)
         fr(ps, nf, nb.offsets, nb.indices, dwr, surf, rho_star, 1000.0, vol * 1000, h, kid, 0.0,
            -9.81, wall_acc0, div_u, 1e-3, kd, div_r, 0.1, 1.5, 0.2, dirichlet, np.zeros(nf),
-           indptr, cols, dcols, vals, rhs, 32, low, cross, inv_diag, anchored)
+           indptr, cols, dcols, vals, rhs, 32, low, cross, inv_diag, anchored,
+           correction=corr, laplacian_form=1)  # the corrected Laplacian reads the most
         out[name] = out[name] + (counts.astype(float), indptr.astype(float), cols.astype(float),
                                  vals.astype(float), rhs, inv_diag.astype(float),
                                  anchored.astype(float), low.astype(float))

@@ -573,3 +573,59 @@ def test_reused_buffers_give_the_matrix_of_fresh_ones():
                                  out2["rho_star"], p.rho0, p.mass, b.h, b.kid, b.g, p.wall_acc,
                                  out2["div_u"], 2e-3).matrix.nnz  # the two patterns differ
     assert kept.data.base is not None  # built in the buffers, not in arrays of its own
+
+
+def test_corrected_laplacian_scales_each_pair_by_its_corrected_projection():
+    """solver.pressure_laplacian = "corrected": each pair coefficient c_ij times the mean of
+    e . L e over i and j (L the kernel-gradient correction, e the pair direction; a wall pair
+    takes i's), the same matrix where L = I, and still a symmetric M-matrix."""
+    b = box()
+    p, nf = b.p, b.p.n_fluid
+    out, A, rhs = b.made_up_flow()
+    system = assemble(p.pos, nf, b.nb, out["dwr"], out["surface"], out["rho_star"], p.rho0,
+                      p.mass, b.h, b.kid, b.g, p.wall_acc, out["div_u"], 1e-3,
+                      correction=out["correction"], laplacian_form=1)
+    A0, A1 = A.tocsr().sorted_indices(), system.matrix.tocsr().sorted_indices()
+    assert np.array_equal(A0.indptr, A1.indptr) and np.array_equal(A0.indices, A1.indices)
+    assert abs(A1 - A1.T).max() <= 1e-12 * abs(A1).max()
+    off = A1.copy()
+    off.setdiag(0.0)
+    assert off.data.max() <= 0.0 and np.all(A1.diagonal() > 0)
+    L = out["correction"].reshape(-1, 2, 2).transpose(0, 2, 1)  # [[c0, c2], [c1, c3]]
+    pos = p.pos
+    changed = 0
+    for i in range(nf):
+        for k in range(A0.indptr[i], A0.indptr[i + 1]):
+            j = A0.indices[k]
+            if j == i:
+                continue
+            e = pos[i] - pos[j]
+            e = e / np.hypot(*e)
+            q = 0.5 * (e @ L[i] @ e + e @ L[j] @ e)
+            assert A1.data[k] == pytest.approx(A0.data[k] * q, rel=1e-6, abs=0.0)
+            changed += abs(q - 1.0) > 0.01
+    # on this lattice L differs from I only on the surface rows (inner rows within 1 %), so
+    # the pairs with a surface neighbour, which enter only the diagonal, carry the change
+    assert changed == 0
+    from overwash.isph.pairs import ppe_coefficient
+    eps2 = (1e-3 * b.h) ** 2
+    off, ind = b.nb.offsets, b.nb.indices
+    grown = 0
+    for i in np.nonzero(out["surface"][:nf] == 0)[0]:
+        extra = 0.0
+        for s in range(off[i], off[i + 1]):
+            j = ind[s]
+            if j == i or j >= nf or out["dwr"][s] == 0.0:  # a wall pair: right-hand side only
+                continue
+            r = pos[i] - pos[j]
+            r2 = r @ r
+            e = r / np.sqrt(r2)
+            q = 0.5 * (e @ L[i] @ e + e @ L[j] @ e)
+            c = ppe_coefficient(p.mass, out["rho_star"][i], out["rho_star"][j], r2, eps2,
+                                r2 * out["dwr"][s])
+            extra -= c * (q - 1.0)
+        d0, d1 = float(A0[i, i]), float(A1[i, i])
+        assert d1 - d0 == pytest.approx(extra, rel=1e-4, abs=1e-6 * d0)
+        grown += extra > 0.01 * d0
+    # the rows under the surface: their coupling across the cut support is strengthened
+    assert grown >= 40

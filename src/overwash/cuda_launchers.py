@@ -213,12 +213,12 @@ def row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts,
 def fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
               gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
               band_width, dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low,
-              cross, inv_diag32, anchored):
+              cross, inv_diag32, anchored, correction=None, laplacian_form=0):
     _fill_rows_kernel[_blocks(n_fluid), THREADS](n_fluid, *fill_rows_bundles(
         pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id, gx, gy,
         wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
         dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low, cross,
-        inv_diag32, anchored))
+        inv_diag32, anchored, correction, laplacian_form))
 
 
 def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offsets, indices, h,

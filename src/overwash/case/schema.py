@@ -329,6 +329,14 @@ class Solver(_Strict):
         description="pressure gradient: 'symmetric' (Eq. 24), 'difference' sum V (p_j - p_i) grad W, "
         "or 'corrected' (difference form with kernel-gradient correction)",
     )
+    pressure_laplacian: Literal["compact", "corrected"] = Field(
+        "compact",
+        description="the PPE's Laplacian: 'compact' (Shao-Lo, Eq. 19) or 'corrected': each pair's "
+        "coefficient scaled by the mean of e . L e over its two particles (L the kernel-gradient "
+        "correction, e the pair's direction), so that the solve expects the corrected gradient "
+        "that it is applied with where supports are cut (free surface, impacts); the same matrix "
+        "where L = I, still symmetric: docs/numerics.md, 'Pressure Laplacian'",
+    )
     pressure_position: Literal["end", "midpoint"] = Field(
         "midpoint",
         description="where the pressure solve sees the particles: 'midpoint' r^n + dt/2 u*, "

@@ -98,14 +98,20 @@ def fill_row_over(lo, hi, fields, nbrs, prm):
     start. dcols gets each column as j - i, the form those sweeps read.
 
     fields (pos, dwr, surface, rho_star, wall_acc, div_u, kernel_density, div_r, dirichlet,
-    hydrostatic, indptr | cols, dcols, vals, rhs, low, cross, inv_diag32, anchored written),
-    nbrs (offsets, indices), prm (n_fluid, rho0, mass, h, kernel_id, gx, gy, dt,
-    density_relaxation, band_start, band_width, block_size)."""
+    hydrostatic, indptr | cols, dcols, vals, rhs, low, cross, inv_diag32, anchored written |
+    correction), nbrs (offsets, indices), prm (n_fluid, rho0, mass, h, kernel_id, gx, gy, dt,
+    density_relaxation, band_start, band_width, block_size, laplacian_form).
+
+    laplacian_form 1 (solver.pressure_laplacian = "corrected") scales each pair's coefficient
+    by q_ij = (e.L_i e + e.L_j e) / 2 (L the kernel-gradient correction of surface_pass, e the
+    pair's direction; a wall pair takes q_i): where a support is cut, the corrected gradient
+    that applies the pressure is stronger than the plain one along the cut, by e.L e, and the
+    solve then expects it. q_ij = 1 where L = I; the matrix stays symmetric."""
     (pos, dwr, surface, rho_star, wall_acc, div_u, kernel_density, div_r, dirichlet, hydrostatic,
-     indptr, cols, dcols, vals, rhs, low, cross, inv_diag32, anchored) = fields
+     indptr, cols, dcols, vals, rhs, low, cross, inv_diag32, anchored, correction) = fields
     offsets, indices = nbrs
     (n_fluid, rho0, mass, h, kernel_id, gx, gy, dt, density_relaxation, band_start, band_width,
-     block_size) = prm
+     block_size, laplacian_form) = prm
     for i in range(lo, hi):
         eps2 = (1e-3 * h) ** 2
         start = indptr[i]
@@ -137,6 +143,16 @@ def fill_row_over(lo, hi, fields, nbrs, prm):
             ry = pos[i, 1] - pos[j, 1]
             r2 = rx * rx + ry * ry
             F = r2 * dwr[s]
+            if laplacian_form == 1:
+                qi = (correction[i, 0] * rx * rx + (correction[i, 1] + correction[i, 2]) * rx * ry
+                      + correction[i, 3] * ry * ry) / r2
+                if j < n_fluid:
+                    qj = (correction[j, 0] * rx * rx
+                          + (correction[j, 1] + correction[j, 2]) * rx * ry
+                          + correction[j, 3] * ry * ry) / r2
+                    F *= 0.5 * (qi + qj)
+                else:
+                    F *= qi
             if j < n_fluid:
                 c = ppe_coefficient(mass, rho_star[i], rho_star[j], r2, eps2, F)
                 diag -= c
@@ -220,13 +236,18 @@ def row_counts_bundles(pos, n_fluid, offsets, indices, dwr, surface, block_size,
 def fill_rows_bundles(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h,
                       kernel_id, gx, gy, wall_acc, div_u, dt, kernel_density, div_r,
                       density_relaxation, band_start, band_width, dirichlet, hydrostatic, indptr,
-                      cols, dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored):
+                      cols, dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored,
+                      correction=None, laplacian_form=0):
+    if correction is None:
+        correction = np.zeros((1, 4))
+        laplacian_form = 0
     return ((pos, dwr, surface, rho_star, wall_acc, div_u, kernel_density, div_r, dirichlet,
-             hydrostatic, indptr, cols, dcols, vals, rhs, low, cross, inv_diag32, anchored),
+             hydrostatic, indptr, cols, dcols, vals, rhs, low, cross, inv_diag32, anchored,
+             correction),
             (offsets, indices),
             (int(n_fluid), float(rho0), float(mass), float(h), int(kernel_id), float(gx),
              float(gy), float(dt), float(density_relaxation), float(band_start),
-             float(band_width), int(block_size)))
+             float(band_width), int(block_size), int(laplacian_form)))
 
 
 # -- CPU launchers ------------------------------------------------------------------------------
@@ -251,18 +272,18 @@ def _row_counts(pos, n_fluid, offsets, indices, dwr, surface, block_size, counts
 def _fill_rows(pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id,
                gx, gy, wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start,
                band_width, dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low,
-               cross, inv_diag32, anchored):
+               cross, inv_diag32, anchored, correction=None, laplacian_form=0):
     _fill_rows_cpu(n_fluid, *fill_rows_bundles(
         pos, n_fluid, offsets, indices, dwr, surface, rho_star, rho0, mass, h, kernel_id, gx, gy,
         wall_acc, div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
         dirichlet, hydrostatic, indptr, cols, dcols, vals, rhs, block_size, low, cross,
-        inv_diag32, anchored))
+        inv_diag32, anchored, correction, laplacian_form))
 
 
 def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
              div_u, dt, kernel_density=None, div_r=None, density_relaxation=0.0,
              surface_pressure=None, band=(0.0, 0.0), buffers=None, hydrostatic=None,
-             kernels=None):
+             kernels=None, correction=None, laplacian_form=0):
     """Assemble the PPE (a PPESystem); water pockets without a free surface are set to
     p = 0 (see below).
 
@@ -284,7 +305,8 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
                      np.zeros(n_fluid) if surface_pressure is None else surface_pressure,
                      np.zeros(n_fluid) if hydrostatic is None else hydrostatic)
     system = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g,
-                       wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
+                       wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels,
+                       correction=correction, laplacian_form=laplacian_form)
     floating = unanchored_rows(system.matrix, system.anchored)
     if len(floating):
         # A pocket of water touching only walls (a few particles trapped in a corner, or spray
@@ -292,7 +314,8 @@ def assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_i
         # Such pockets are tiny; treat them as free surface.
         surface[floating] = 1
         system = _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id,
-                           g, wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels)
+                           g, wall_acc, div_u, dt, *extra, buffers=buffers, kernels=kernels,
+                       correction=correction, laplacian_form=laplacian_form)
     return system
 
 
@@ -407,7 +430,8 @@ class AssemblyBuffers:
 
 def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_id, g, wall_acc,
               div_u, dt, kernel_density, div_r, density_relaxation, band_start, band_width,
-              dirichlet, hydrostatic, buffers=None, kernels=None):
+              dirichlet, hydrostatic, buffers=None, kernels=None, correction=None,
+              laplacian_form=0):
     row_counts = _row_counts if kernels is None else kernels.row_counts
     fill_rows = _fill_rows if kernels is None else kernels.fill_rows
     new = AssemblyBuffers(headroom=1.0) if buffers is None else buffers  # a one-off: no growth
@@ -439,7 +463,8 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     fill_rows(pos, n_fluid, nbrs.offsets, nbrs.indices, dwr, surface, rho_star, rho0, mass, h,
               kernel_id, g[0], g[1], wall_acc, div_u, dt, kernel_density, div_r,
               density_relaxation, band_start, band_width, dirichlet, hydrostatic, indptr, cols,
-              dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored)
+              dcols, vals, rhs, block_size, low, cross, inv_diag32, anchored,
+              correction=correction, laplacian_form=laplacian_form)
     A = sp.csr_matrix((vals, cols, indptr.astype(np.int32) if small else indptr),
                       shape=(n_fluid, n_fluid))
     A.has_sorted_indices = False

@@ -38,6 +38,7 @@ from .timestep import gravity_wave_limit, stable_dt
 
 MAX_SKIN = 0.5  # in units of h
 GRADIENT_FORMS = {"symmetric": 0, "difference": 1, "corrected": 2}
+LAPLACIAN_FORMS = {"compact": 0, "corrected": 1}
 SKIN_MARGIN = 0.025  # in units of h, per particle: what the step's accelerations may add
 
 
@@ -148,6 +149,7 @@ class ISPHStep:
         self.lattice_density = lattice_kernel_sum(self.h, disc.dx, self.kernel_id)
         self._relative_density = np.ones(n)
         self.gradient_form = GRADIENT_FORMS[case.solver.pressure_gradient]
+        self.laplacian_form = LAPLACIAN_FORMS[case.solver.pressure_laplacian]
         self.theta = 0.5 if s.pressure_position == "midpoint" else 1.0
         # the launchers of the particle passes: the backend (backends.py)
         self.kernels = launchers(s.device)
@@ -331,7 +333,8 @@ class ISPHStep:
                         band=(s.free_surface_threshold, s.free_surface_band)
                         if s.free_surface == "divergence" else (0.0, 0.0),
                         buffers=self._ppe_buffers, hydrostatic=hyd if self.well_balanced else None,
-                        kernels=self.kernels)
+                        kernels=self.kernels, correction=self.correction,
+                        laplacian_form=self.laplacian_form)
         A, b = system.matrix, system.rhs
         tm["assemble"] = time.perf_counter() - t2
         t3 = time.perf_counter()
