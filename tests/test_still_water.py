@@ -63,3 +63,14 @@ def test_real_water_volume_and_level_over_a_long_run(tmp_path):
     assert len(its) > 350  # every 0.01 s
     assert (its[1:] >= 0).all() and its.max() >= 1
     assert np.isfinite(res).all() and (res[1:] <= 1e-4).all()  # ten times the tolerance
+
+
+def test_real_water_at_rest_with_the_corrected_laplacian(tmp_path):
+    # solver.pressure_laplacian = "corrected" changes the solve's rows where supports are cut
+    # (the free surface, the walls' corners): water at rest must stay at rest and at its level
+    # with it too, at the same long step
+    speed, level, log = _at_rest(tmp_path, "corrected", solver={"pressure_laplacian": "corrected"},
+                                 max_dt=4e-3)
+    assert "WARNING" not in log
+    assert speed < 0.002
+    assert level < 0.25 * 0.04
