@@ -37,14 +37,15 @@ PAPER = {  # ERRATA.md, "Figures the paper reports"
 }
 
 
-def run_case(name: str, dx: float, out: Path, max_periods: float | None) -> Path:
+def run_case(name: str, dx: float, out: Path, max_periods: float | None,
+             overrides: dict | None = None) -> Path:
     from overwash.case import load_case
     from overwash.guards import RunStopped
     from overwash.simulation import Simulation
 
     case = load_case(ROOT / "cases" / f"{name}.toml")
     T = case.geometry.paddle.period
-    ov = {"resolution.dx": dx}
+    ov = {"resolution.dx": dx, **(overrides or {})}
     if max_periods is not None:
         ov["time.end_time"] = min(case.time.end_time, max_periods * T)
     case = load_case(ROOT / "cases" / f"{name}.toml", overrides=ov)
@@ -222,6 +223,9 @@ def main(argv=None):
     ap.add_argument("--max-periods", type=float, default=None)
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "validation" / "plate")
     ap.add_argument("--analyse-only", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="another case setting for the runs, e.g. solver.well_balanced=false "
+                    "(repeatable)")
     ap.add_argument("--t-star-max", type=float, default=6.0,
                     help="end of the analysis window 1 <= t* <= T* (default 6; shorter, to compare "
                     "runs that stopped early over a common window)")
@@ -230,9 +234,21 @@ def main(argv=None):
                     help="also analyse the same cases in this run folder (e.g. another dx) and print "
                     "the two side by side (the resolution study)")
     a = ap.parse_args(argv)
+    from overwash.case.loader import CaseError, parse_overrides
+
+    try:
+        overrides = parse_overrides(a.set)
+        if not a.analyse_only:  # a bad setting: one line and exit 2 before any run starts
+            from overwash.case import load_case
+            for name in a.cases:
+                load_case(ROOT / "cases" / f"{name}.toml", overrides=overrides)
+    except CaseError as exc:
+        print(exc, file=sys.stderr)
+        return 2
     rows = []
     for name in a.cases:
-        run_dir = a.out / name if a.analyse_only else run_case(name, a.dx, a.out, a.max_periods)
+        run_dir = (a.out / name if a.analyse_only
+                   else run_case(name, a.dx, a.out, a.max_periods, overrides))
         r = analyse(run_dir, a.t_star_max)
         a.figures.mkdir(parents=True, exist_ok=True)
         figures(run_dir, a.figures)
