@@ -113,7 +113,7 @@ SCRIPT = textwrap.dedent("""
                              1000.0, 0.0, -9.81, wall_acc, 1e-3, out["cpu"][0], 0.9, f)
         sens = np.zeros((nf, 3))
         pc.rhs_sensitivity(ps, nf, nf, n, nb.offsets, nb.indices, dwr, surf, rho_star, 1000.0,
-                           vol * 1000, h, phi, sens)
+                           vol * 1000, h, phi, sens, corr, 1)
         out[name] = out[name] + (f, sens)
     assert (np.abs(out["cpu"][29]) > 0).any() and (np.abs(out["cpu"][30]) > 0).any(), "no force"
     assert len(out["cpu"]) == len(out["gpu"]) == 31

@@ -629,3 +629,33 @@ def test_corrected_laplacian_scales_each_pair_by_its_corrected_projection():
         grown += extra > 0.01 * d0
     # the rows under the surface: their coupling across the cut support is strengthened
     assert grown >= 40
+
+
+@pytest.mark.parametrize("laplacian_form", [0, 1])
+def test_plate_rhs_sensitivity_is_the_change_of_the_assembled_rhs(laplacian_form):
+    """bodies.plate_coupling.rhs_sensitivity (the added mass's B = d rhs / d qdd) against the
+    PPE assembled with the boundary particles accelerating as phi and at rest: the same, for
+    the compact and the corrected Laplacian (the tank's walls stand in for a plate here)."""
+    from overwash.bodies.plate_coupling import rhs_sensitivity
+
+    b = box()
+    p, nf, n = b.p, b.p.n_fluid, b.p.n
+    out, _, _ = b.made_up_flow()
+    phi = np.random.default_rng(3).normal(0.0, 1.0, (n - nf, 2, 2))
+    sens = np.zeros((nf, 2))
+    rhs_sensitivity(p.pos, nf, nf, n, b.nb.offsets, b.nb.indices, out["dwr"], out["surface"],
+                    out["rho_star"], p.rho0, p.mass, b.h, phi, sens, out["correction"],
+                    laplacian_form)
+
+    def rhs(acc):
+        wall_acc = np.zeros((n, 2))
+        wall_acc[nf:] = acc
+        return assemble(p.pos, nf, b.nb, out["dwr"], out["surface"].copy(), out["rho_star"],
+                        p.rho0, p.mass, b.h, b.kid, b.g, wall_acc, out["div_u"], 1e-3,
+                        correction=out["correction"], laplacian_form=laplacian_form).rhs.copy()
+
+    base = rhs(np.zeros((n - nf, 2)))
+    for k in range(2):
+        change = rhs(phi[:, k]) - base
+        assert np.abs(change).max() > 0
+        assert np.allclose(sens[:, k], change, rtol=1e-9, atol=1e-9 * np.abs(change).max())

@@ -231,7 +231,7 @@ def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offse
 
 
 def rhs_sensitivity(pos, n_fluid, plate_start, plate_end, offsets, indices, dwr, surface, rho_star,
-                    rho0, mass, h, phi, out):
+                    rho0, mass, h, phi, out, correction=None, laplacian_form=0):
     _rhs_sensitivity_kernel[_blocks(n_fluid), THREADS](n_fluid, *rhs_sensitivity_bundles(
         pos, plate_start, plate_end, offsets, indices, dwr, surface, rho_star, rho0, mass, h,
-        phi, out))
+        phi, out, correction, laplacian_form))

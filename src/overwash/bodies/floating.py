@@ -187,7 +187,8 @@ class FloatingPlates:
         if added:
             st.kernels.rhs_sensitivity(st.pos_star, p.n_fluid, a, b, nbrs.offsets,
                                          nbrs.indices, dwr, p.surface, st.rho_star, p.rho0,
-                                         p.mass, st.h, self._phi, self._B)
+                                         p.mass, st.h, self._phi, self._B, st.correction,
+                                         st.laplacian_form)
             self._B[np.diff(A.indptr) == 1] = 0.0  # Dirichlet rows
             self._steps += 1
             norms = np.sqrt((self._B ** 2).sum(axis=0))

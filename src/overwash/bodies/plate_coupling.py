@@ -107,13 +107,14 @@ def plate_pair_force_over(lo, hi, fields, nbrs, prm):
 def rhs_sensitivity_over(lo, hi, fields, nbrs, prm):
     """out[i, k] = d(PPE right-hand side of row i) / d qdd_k (zero on Dirichlet rows).
 
-    fields (pos, dwr, surface, rho_star, phi | out written), nbrs (offsets, indices),
-    prm (plate_start, plate_end, rho0, mass, h); phi: (n_plate, n_dof, 2), the plate particle
-    acceleration per unit generalised acceleration.
+    fields (pos, dwr, surface, rho_star, phi, correction | out written), nbrs (offsets,
+    indices), prm (plate_start, plate_end, rho0, mass, h, laplacian_form); phi: (n_plate, n_dof,
+    2), the plate particle acceleration per unit generalised acceleration. laplacian_form 1:
+    each pair's coefficient scaled by e.L_i e, as ppe.fill_row_over scales a wall pair.
     """
-    pos, dwr, surface, rho_star, phi, out = fields
+    pos, dwr, surface, rho_star, phi, correction, out = fields
     offsets, indices = nbrs
-    plate_start, plate_end, rho0, mass, h = prm
+    plate_start, plate_end, rho0, mass, h, laplacian_form = prm
     for i in range(lo, hi):
         eps2 = (1e-3 * h) ** 2
         n_dof = phi.shape[1]
@@ -130,7 +131,11 @@ def rhs_sensitivity_over(lo, hi, fields, nbrs, prm):
             r2 = rx * rx + ry * ry
             if r2 <= 0.0:
                 continue
-            c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, r2 * dwr[s])
+            F = r2 * dwr[s]
+            if laplacian_form == 1:
+                F *= (correction[i, 0] * rx * rx + (correction[i, 1] + correction[i, 2]) * rx * ry
+                      + correction[i, 3] * ry * ry) / r2
+            c = ppe_coefficient(mass, rho_star[i], rho0, r2, eps2, F)
             jj = j - plate_start
             for k in range(n_dof):
                 out[i, k] += c * rho0 * (rx * phi[jj, k, 0] + ry * phi[jj, k, 1])
@@ -148,9 +153,13 @@ def plate_pair_forces_bundles(pos, vel, pressure, n_fluid, plate_start, offsets,
 
 
 def rhs_sensitivity_bundles(pos, plate_start, plate_end, offsets, indices, dwr, surface, rho_star,
-                            rho0, mass, h, phi, out):
-    return ((pos, dwr, surface, rho_star, phi, out), (offsets, indices),
-            (int(plate_start), int(plate_end), float(rho0), float(mass), float(h)))
+                            rho0, mass, h, phi, out, correction=None, laplacian_form=0):
+    if correction is None:
+        correction = np.zeros((1, 4))
+        laplacian_form = 0
+    return ((pos, dwr, surface, rho_star, phi, correction, out), (offsets, indices),
+            (int(plate_start), int(plate_end), float(rho0), float(mass), float(h),
+             int(laplacian_form)))
 
 
 # -- CPU launchers ------------------------------------------------------------------------------
@@ -176,11 +185,11 @@ def plate_pair_forces(pos, vel, pressure, n_fluid, plate_start, plate_end, offse
 
 
 def rhs_sensitivity(pos, n_fluid, plate_start, plate_end, offsets, indices, dwr, surface, rho_star,
-                    rho0, mass, h, phi, out):
+                    rho0, mass, h, phi, out, correction=None, laplacian_form=0):
     """rhs_sensitivity_over on every fluid particle, on the CPU."""
     _rhs_sensitivity_cpu(n_fluid, *rhs_sensitivity_bundles(
         pos, plate_start, plate_end, offsets, indices, dwr, surface, rho_star, rho0, mass, h,
-        phi, out))
+        phi, out, correction, laplacian_form))
 
 
 def generalised(force: np.ndarray, phi: np.ndarray) -> np.ndarray:
