@@ -37,7 +37,8 @@ SCRIPT = textwrap.dedent("""
     for name, mod, fs, co in (("cpu", cpu, cpu_fs, cpu_co), ("gpu", gpu, gpu, gpu)):
         nu_eff, div_u = np.zeros(n), np.zeros(n)
         mod.effective_viscosity(pos, vel, surface, nf, nb.offsets, nb.indices, h, kid, vol, nu,
-                                dx, 1.5, True, nu_eff, div_u)
+                                dx, 1.5, True, nu_eff, div_u,
+                                eddy_coefficient=(0.12 * dx) ** 2)  # Smagorinsky on
         vs, ps = vel.copy(), pos.copy()  # as the step: walls keep theirs
         mod.predict(pos, vel, nf, nb.offsets, nb.indices, h, kid, vol, nu, nu_eff, 0.0, -9.81,
                     1e-3, 0.5, vs, ps)

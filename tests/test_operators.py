@@ -315,6 +315,45 @@ def test_surface_viscosity_eq39_on_surface_particles_only():
     assert np.all(nu_eff == nu)
 
 
+def test_smagorinsky_eddy_viscosity_of_a_linear_velocity_field():
+    """fluid.turbulence = 'smagorinsky': nu_i = nu + (C_s dx)^2 sqrt(2 S:S) with S the symmetric
+    part of the SPH velocity gradient. For u = G r + c that gradient is G M exactly (M computed
+    independently in Patch), on every particle; in the interior M = I to the lattice's
+    accuracy, so a shear flow u = (gamma y, 0) gets (C_s dx)^2 |gamma| and a rigid rotation
+    next to nothing."""
+    p = patch("sinc5", 1.2)
+    nu, cs = 1e-6, 0.12
+    coef = (cs * DX) ** 2
+    rng = np.random.default_rng(7)
+    G = rng.normal(size=(2, 2))
+    vel = p.pos @ G.T + np.array([0.3, -0.2])
+    nu_eff = np.zeros(p.n)
+    div_u = np.full(p.n, np.nan)
+    effective_viscosity(p.pos, vel, np.zeros(p.n, np.int8), p.n, p.nb.offsets, p.nb.indices, p.h,
+                        p.kid, p.vol, nu, DX, 1.0, False, nu_eff, div_u, eddy_coefficient=coef)
+    g = np.einsum("ac,icb->iab", G, p.M)
+    sxy = 0.5 * (g[:, 0, 1] + g[:, 1, 0])
+    expected = nu + coef * np.sqrt(2 * (g[:, 0, 0] ** 2 + g[:, 1, 1] ** 2 + 2 * sxy ** 2))
+    assert np.allclose(nu_eff, expected, rtol=1e-10, atol=0)
+    assert np.all(np.isnan(div_u))  # div u is written on surface particles only
+    gamma = 0.8
+    shear = np.column_stack([gamma * p.pos[:, 1], np.zeros(p.n)])
+    effective_viscosity(p.pos, shear, np.zeros(p.n, np.int8), p.n, p.nb.offsets, p.nb.indices,
+                        p.h, p.kid, p.vol, nu, DX, 1.0, False, nu_eff, div_u,
+                        eddy_coefficient=coef)
+    assert np.allclose(nu_eff[p.interior] - nu, coef * gamma, rtol=1e-2)
+    omega = 1.3
+    rotation = omega * np.column_stack([-p.pos[:, 1], p.pos[:, 0]])
+    effective_viscosity(p.pos, rotation, np.zeros(p.n, np.int8), p.n, p.nb.offsets, p.nb.indices,
+                        p.h, p.kid, p.vol, nu, DX, 1.0, False, nu_eff, div_u,
+                        eddy_coefficient=coef)
+    assert np.all(nu_eff[p.interior] - nu < 1e-3 * coef * omega)
+    # laminar (eddy_coefficient 0, the default): nu everywhere
+    effective_viscosity(p.pos, rotation, np.zeros(p.n, np.int8), p.n, p.nb.offsets, p.nb.indices,
+                        p.h, p.kid, p.vol, nu, DX, 1.0, False, nu_eff, div_u)
+    assert np.all(nu_eff == nu)
+
+
 @pytest.mark.parametrize("kernel, h_factor", sorted(VISC_TOL))
 def test_viscous_term(kernel, h_factor):
     p = patch(kernel, h_factor)

@@ -129,10 +129,10 @@ def _rhs_sensitivity_kernel(n, fields, nbrs, prm):
 
 
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
-                        u_max, use_surface_viscosity, nu_eff, div_u):
+                        u_max, use_surface_viscosity, nu_eff, div_u, eddy_coefficient=0.0):
     _effective_viscosity_kernel[_blocks(n_fluid), THREADS](n_fluid, *effective_viscosity_bundles(
         pos, vel, surface, offsets, indices, h, kernel_id, vol, nu, dx, u_max,
-        use_surface_viscosity, nu_eff, div_u))
+        use_surface_viscosity, nu_eff, div_u, eddy_coefficient))
 
 
 def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,

@@ -66,6 +66,16 @@ class Fluid(_Strict):
         description="kinematic viscosity nu [m^2/s]; real water 1e-6 (the paper used 1e-3)",
     )
     gravity: Real = Field(9.81, ge=0, description="gravitational acceleration g [m/s^2], acting in -y")
+    turbulence: Literal["laminar", "smagorinsky"] = Field(
+        "laminar",
+        description="'smagorinsky': add the eddy viscosity (C_s dx)^2 |S| of the sub-particle-scale "
+                    "model of SPH breaking-wave codes (Shao & Gotoh 2005, Dalrymple & Rogers 2006) "
+                    "to nu, |S| the strain rate; zero at rest and in uniform motion, it stands for "
+                    "the turbulence that the particles do not resolve where waves break",
+    )
+    smagorinsky_constant: Real = Field(
+        0.12, gt=0, le=0.5, description="C_s of fluid.turbulence = 'smagorinsky' (0.12 in DualSPHysics)"
+    )
 
 
 class Resolution(_Strict):

@@ -6,6 +6,8 @@ F_ij = r_ij . grad_i W_ij = r dW/dr (<= 0).
 """
 from __future__ import annotations
 
+import math
+
 from numba import njit
 
 
@@ -66,3 +68,13 @@ def surface_viscosity(dx, speed_i, div_u_i, u_max):
     if u_max <= 0.0:
         return 0.0
     return dx * dx * speed_i * abs(div_u_i) / u_max
+
+
+@njit(cache=True, inline="always")
+def eddy_viscosity(coefficient, gxx, gxy, gyx, gyy):
+    """Smagorinsky (1963) eddy viscosity (C_s dx)^2 |S|, |S| = sqrt(2 S:S), S the strain rate
+    (grad u + grad u^T) / 2 from the velocity gradient g_ab = d u_a / d x_b; coefficient is
+    (C_s dx)^2. The sub-particle-scale closure of SPH breaking-wave models (Gotoh, Shao &
+    Sakai 2001; Dalrymple & Rogers 2006): zero in uniform motion and at rest."""
+    sxy = 0.5 * (gxy + gyx)
+    return coefficient * math.sqrt(2.0 * (gxx * gxx + gyy * gyy + 2.0 * sxy * sxy))

@@ -22,26 +22,34 @@ from numba.extending import register_jitable
 
 from ..backends import CPU_CHUNK as CHUNK
 from ..kernels import kernel_w_dwr
-from .pairs import divergence_pair, surface_viscosity, viscous_pair
+from .pairs import divergence_pair, eddy_viscosity, surface_viscosity, viscous_pair
 
 
 @register_jitable
 def effective_viscosity_over(lo, hi, fields, nbrs, prm):
-    """nu_i = nu, plus Eq. 39 on a free-surface particle (needs div u^n there, computed here).
+    """nu_i = nu, plus Eq. 39 on a free-surface particle (needs div u^n there, computed here),
+    plus the Smagorinsky eddy viscosity (C_s dx)^2 |S| where it is on.
 
     fields (pos, vel, surface | nu_eff, div_u written), nbrs (offsets, indices),
-    prm (h, kernel_id, vol, nu, dx, u_max, use_surface_viscosity). Only surface particles need
+    prm (h, kernel_id, vol, nu, dx, u_max, use_surface_viscosity, eddy_coefficient);
+    eddy_coefficient = (C_s dx)^2, 0 = laminar. |S| = sqrt(2 S:S) from the plain SPH velocity
+    gradient sum V_j (u_j - u_i) grad W. With the eddy viscosity off only surface particles need
     div u^n, so only they sum over their neighbours (a pass over every pair was 7 % of a step
     at 2.6e5 particles); div_u is left as it was elsewhere.
     """
     pos, vel, surface, nu_eff, div_u = fields
     offsets, indices = nbrs
-    h, kernel_id, vol, nu, dx, u_max, use_surface_viscosity = prm
+    h, kernel_id, vol, nu, dx, u_max, use_surface_viscosity, eddy = prm
     for i in range(lo, hi):
         nu_eff[i] = nu
-        if not use_surface_viscosity or surface[i] != 1:
+        at_surface = use_surface_viscosity and surface[i] == 1
+        if not at_surface and eddy <= 0.0:
             continue
         d = 0.0
+        gxx = 0.0
+        gxy = 0.0
+        gyx = 0.0
+        gyy = 0.0
         for k in range(offsets[i], offsets[i + 1]):
             j = indices[k]
             rx = pos[i, 0] - pos[j, 0]
@@ -50,10 +58,20 @@ def effective_viscosity_over(lo, hi, fields, nbrs, prm):
             if r2 <= 0.0:
                 continue
             dw = kernel_w_dwr(r2, h, kernel_id)[1]
-            d += divergence_pair(vol, vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], dw * rx, dw * ry)
-        div_u[i] = d
-        speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
-        nu_eff[i] = nu + surface_viscosity(dx, speed, d, u_max)
+            uijx = vel[i, 0] - vel[j, 0]
+            uijy = vel[i, 1] - vel[j, 1]
+            d += divergence_pair(vol, uijx, uijy, dw * rx, dw * ry)
+            if eddy > 0.0:
+                gxx -= vol * uijx * dw * rx
+                gxy -= vol * uijx * dw * ry
+                gyx -= vol * uijy * dw * rx
+                gyy -= vol * uijy * dw * ry
+        if at_surface:
+            div_u[i] = d
+            speed = math.sqrt(vel[i, 0] ** 2 + vel[i, 1] ** 2)
+            nu_eff[i] += surface_viscosity(dx, speed, d, u_max)
+        if eddy > 0.0:
+            nu_eff[i] += eddy_viscosity(eddy, gxx, gxy, gyx, gyy)
 
 
 @register_jitable
@@ -94,10 +112,10 @@ def predict_over(lo, hi, fields, nbrs, prm):
 
 
 def effective_viscosity_bundles(pos, vel, surface, offsets, indices, h, kernel_id, vol, nu, dx,
-                                u_max, use_surface_viscosity, nu_eff, div_u):
+                                u_max, use_surface_viscosity, nu_eff, div_u, eddy_coefficient=0.0):
     return ((pos, vel, surface, nu_eff, div_u), (offsets, indices),
             (float(h), int(kernel_id), float(vol), float(nu), float(dx), float(u_max),
-             bool(use_surface_viscosity)))
+             bool(use_surface_viscosity), float(eddy_coefficient)))
 
 
 def predict_bundles(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy,
@@ -121,11 +139,11 @@ def _predict_cpu(n, fields, nbrs, prm):
 
 
 def effective_viscosity(pos, vel, surface, n_fluid, offsets, indices, h, kernel_id, vol, nu, dx,
-                        u_max, use_surface_viscosity, nu_eff, div_u):
+                        u_max, use_surface_viscosity, nu_eff, div_u, eddy_coefficient=0.0):
     """effective_viscosity_over on every fluid particle, on the CPU."""
     _effective_viscosity_cpu(n_fluid, *effective_viscosity_bundles(
         pos, vel, surface, offsets, indices, h, kernel_id, vol, nu, dx, u_max,
-        use_surface_viscosity, nu_eff, div_u))
+        use_surface_viscosity, nu_eff, div_u, eddy_coefficient))
 
 
 def predict(pos, vel, n_fluid, offsets, indices, h, kernel_id, vol, nu, nu_eff, gx, gy, dt,

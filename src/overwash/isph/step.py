@@ -122,6 +122,9 @@ class ISPHStep:
         self._hydrostatic = np.zeros(particles.n_fluid)
         self._departure = np.zeros(particles.n)  # p - p_h on fluid particles, the PPE's unknown
         self.nu = case.fluid.viscosity
+        fl = case.fluid
+        self.eddy_coefficient = ((fl.smagorinsky_constant * particles.dx) ** 2
+                                 if fl.turbulence == "smagorinsky" else 0.0)
         self.paddle = paddle
         self.paddle_idx = np.nonzero(particles.kind == PADDLE)[0]
         s = case.solver
@@ -287,7 +290,7 @@ class ISPHStep:
         k = self.kernels
         k.effective_viscosity(p.pos, p.vel, p.surface, nf, nbrs.offsets, nbrs.indices, h, kid, vol,
                               self.nu, p.dx, self.u_max, s.surface_viscosity, self.nu_eff,
-                              self.div_u)
+                              self.div_u, eddy_coefficient=self.eddy_coefficient)
         self.pos_star[:] = p.pos
         self.vel_star[:] = p.vel
         k.predict(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, h, kid, vol, self.nu, self.nu_eff,
