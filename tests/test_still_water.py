@@ -4,7 +4,7 @@ tests/test_validate.py, runs the tank at dx = 0.05 m for 1.5 s: bottom pressure,
 from pathlib import Path
 
 
-def _at_rest(tmp_path, name, solver=None, **time):
+def _at_rest(tmp_path, name, solver=None, fluid=None, **time):
     import numpy as np
 
     from overwash.case import load_case
@@ -14,6 +14,7 @@ def _at_rest(tmp_path, name, solver=None, **time):
           "output.snapshots": False, "output.gauges": [0.2, 1.0, 1.8]}
     ov.update({f"time.{k}": v for k, v in time.items()})
     ov.update({f"solver.{k}": v for k, v in (solver or {}).items()})
+    ov.update({f"fluid.{k}": v for k, v in (fluid or {}).items()})
     case = load_case(Path(__file__).resolve().parents[1] / "cases" / "still_water.toml",
                      overrides=ov)
     sim = Simulation(case, tmp_path / name, progress=False)
@@ -23,7 +24,7 @@ def _at_rest(tmp_path, name, solver=None, **time):
     _, eta, _, _ = sim.probes.as_arrays()
     level = np.nanmean(eta, axis=1)
     return (float(np.hypot(*sim.particles.vel[:nf].T).max()) / np.sqrt(9.81 * 1.0),
-            float(np.abs(level - level[0]).max()), log)
+            float(np.abs(level - level[0]).max()), log, sim)
 
 
 def test_real_water_at_rest_at_a_long_step(tmp_path):
@@ -32,11 +33,11 @@ def test_real_water_at_rest_at_a_long_step(tmp_path):
     # itself, the compact Laplacian's error on the hydrostatic field grows within 2 s into a
     # flow faster than the still-water validation allows, 1 % of sqrt(g d) (docs/numerics.md,
     # "Well-balanced pressure"), and the run warns at its start.
-    speed, level, log = _at_rest(tmp_path, "balanced", max_dt=4e-3)
+    speed, level, log, _ = _at_rest(tmp_path, "balanced", max_dt=4e-3)
     assert "WARNING" not in log
     assert speed < 0.002  # of sqrt(g d); the validation asks for 0.01
     assert level < 0.25 * 0.04
-    speed_p, _, log_p = _at_rest(tmp_path, "for_p", solver={"well_balanced": False}, max_dt=4e-3)
+    speed_p, _, log_p, _ = _at_rest(tmp_path, "for_p", solver={"well_balanced": False}, max_dt=4e-3)
     assert "well_balanced" in log_p and "WARNING" in log_p
     assert speed_p > 0.01
 
@@ -69,8 +70,23 @@ def test_real_water_at_rest_with_the_corrected_laplacian(tmp_path):
     # solver.pressure_laplacian = "corrected" changes the solve's rows where supports are cut
     # (the free surface, the walls' corners): water at rest must stay at rest and at its level
     # with it too, at the same long step
-    speed, level, log = _at_rest(tmp_path, "corrected", solver={"pressure_laplacian": "corrected"},
+    speed, level, log, _ = _at_rest(tmp_path, "corrected", solver={"pressure_laplacian": "corrected"},
                                  max_dt=4e-3)
     assert "WARNING" not in log
     assert speed < 0.002
     assert level < 0.25 * 0.04
+
+
+def test_real_water_at_rest_with_the_smagorinsky_model(tmp_path):
+    # fluid.turbulence = "smagorinsky" adds (C_s dx)^2 |S|: water at rest has no strain, so it
+    # stays at rest and at its level, and the eddy viscosity stays below the molecular one
+    # (away from the surface, where Eq. 39 adds its own)
+    speed, level, log, sim = _at_rest(tmp_path, "smagorinsky", fluid={"turbulence": "smagorinsky"},
+                                      max_dt=4e-3)
+    assert "WARNING" not in log
+    assert speed < 0.002
+    assert level < 0.25 * 0.04
+    nf = sim.particles.n_fluid
+    assert sim.step.eddy_coefficient == (0.12 * 0.04) ** 2
+    inner = sim.particles.surface[:nf] == 0
+    assert 0.0 <= sim.step.nu_eff[:nf][inner].max() - 1e-6 < 1e-6
