@@ -202,7 +202,7 @@ class PhaseFit(NamedTuple):
     k : float
         Signed wavenumber [1/m] (positive: wave travelling towards +x).
     wavelength : float
-        2π/|k| [m].
+        2π / abs(k) [m].
     residual : float
         RMS misfit of the linear phase fit [rad]; large values mean standing
         waves/reflection, or gauges too far apart for unwrapping.
@@ -291,7 +291,7 @@ def phase_wavenumber(xs, ts, etas, period: float, t_start: float, t_end: float,
 
 def wavelength_from_phase(xs, ts, etas, period: float, t_start: float, t_end: float,
                           trend: bool = False) -> float:
-    """Wavelength λ = 2π/|k| from the phase along a line of gauges.
+    """Wavelength λ = 2π / abs(k) from the phase along a line of gauges.
 
     See :func:`phase_wavenumber` for the parameters, the method and the
     variant that also returns k and the fit residual.
