@@ -143,7 +143,6 @@ class PlateContact:
         """The contacts at the current positions: (gap, J, restitution)."""
         g, dx = self.group, self.dx
         x = g.positions()
-        a0 = g.range[0]
         gaps, rows, rest = [], [], []
         tree = cKDTree(x)
         pp = tree.query_pairs(REACH * dx, output_type="ndarray").reshape(-1, 2)

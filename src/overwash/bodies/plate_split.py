@@ -71,7 +71,7 @@ def _piece(plate, s0: float, s1: float, n_modes: int, n_quad: int) -> PieceState
     inertia = mass * (length ** 2 + plate.thickness ** 2) / 12.0
     uu = float(wq @ (u * u))
     w0, wd0 = float(wq @ w) / length, float(wq @ wd) / length
-    w1, wd1 = float(wq @ (u * w)) / uu, float(wq @ (u * wd)) / uu
+    w1 = float(wq @ (u * w)) / uu
     centre = plate.centre() + _rotate(theta, (sc, w0))
     normal = _rotate(theta, (0.0, 1.0))
     arm = centre - plate.centre()
