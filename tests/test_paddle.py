@@ -175,6 +175,69 @@ fixed_dt = 1e-3
     np.testing.assert_allclose(u, paddle.velocity(t), rtol=0.05)
 
 
+def test_piston_pulled_back_leaves_the_column_with_the_pressure_clamped(tmp_path):
+    """solver.clamp_negative_pressure: a piston pulled back from a column of water (no
+    gravity, a closed channel, free far end) at a = -0.4 m/s^2 sucks it along with
+    p = rho a l < 0 at its face; with negative pressures clamped to zero the water holds no
+    tension, keeps p >= 0 and stays at rest while the piston leaves it, but for the row at
+    the face: the wall's mirrored pressure still carries the piston's acceleration (it is not
+    clamped), which pulls that row at about half the piston's acceleration."""
+    from overwash.case import loads_case
+    from overwash.geometry import build_particles
+    from overwash.isph.step import ISPHStep
+    from overwash.bodies.paddle import PaddleMotion
+
+    L, D, dx, a = 0.5, 0.2, 0.02, -0.4
+    t_file = np.linspace(0.0, 0.05, 51)
+    motion = tmp_path / "pull.csv"
+    motion.write_text("t,x\n" + "".join(f"{t},{0.5 * a * t * t}\n" for t in t_file))
+
+    def run(clamp):
+        case = loads_case(f"""
+[fluid]
+gravity = 0.0
+[resolution]
+dx = {dx}
+[[geometry.fluid]]
+polygon = [[0.0, 0.0], [{L}, 0.0], [{L}, {D}], [0.0, {D}], [0.0, 0.0]]
+[[geometry.wall]]
+polyline = [[-0.1, 0.0], [{L}, 0.0]]
+solid_side = "right"
+[[geometry.wall]]
+polyline = [[{L}, {D}], [-0.1, {D}]]
+solid_side = "right"
+[geometry.paddle]
+x = 0.0
+top = {D}
+motion = "file"
+file = "{motion}"
+[solver]
+density_relaxation = 0.0
+clamp_negative_pressure = {str(clamp).lower()}
+[time]
+end_time = 0.02
+fixed_dt = 1e-3
+""", base_dir=tmp_path)
+        p = build_particles(case)
+        step = ISPHStep(case, p, PaddleMotion(case.geometry.paddle))
+        t = 0.0
+        for _ in range(10):
+            step.advance(t, 1e-3)
+            t += 1e-3
+        nf = p.n_fluid
+        x, y = p.pos[:nf, 0], p.pos[:nf, 1]
+        inner = (x < x.min() + 0.5 * dx) & (y > 3 * dx) & (y < D - 3 * dx)
+        return p.pressure[:nf], p.vel[:nf, 0], inner, x.max() - x[inner], t, x > x.min() + dx
+
+    pr, u, inner, l, t, _ = run(False)
+    np.testing.assert_allclose(pr[inner], 1000.0 * a * l, rtol=0.05)  # sucked along
+    np.testing.assert_allclose(u[inner], a * t, rtol=0.05)
+    pr, u, inner, l, t, behind_face = run(True)
+    assert pr.min() >= 0.0
+    assert np.abs(u[behind_face]).max() < 0.01 * abs(a * t)  # left behind at rest
+    assert np.abs(u[~behind_face]).max() < 0.6 * abs(a * t)
+
+
 def test_no_channel_between_paddle_and_floor():
     # wall_contact keeps water 0.5 dx from any boundary particle; the gap between the paddle's
     # lowest row and the floor's top row must be narrower than two such distances, or a

@@ -370,6 +370,13 @@ class Solver(_Strict):
         "discrete solution on any particle arrangement; false solves for p itself, as the paper "
         "(docs/numerics.md, 'Well-balanced pressure')",
     )
+    clamp_negative_pressure: Bool = Field(
+        False,
+        description="set the fluid pressures that the solve leaves below zero (gauge) to zero "
+        "before they are applied: where spray lands on a crest a near-surface row can take a "
+        "large negative pressure whose gradient throws its particle out of the water (water at a "
+        "free surface holds no tension); off by default (docs/numerics.md, 'Negative pressure')",
+    )
     density_relaxation: Real = Field(
         0.02, ge=0, le=1,
         description="weight of the density-invariant PPE source gamma (1 - V sum W) / dt^2 "

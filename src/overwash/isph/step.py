@@ -348,6 +348,9 @@ class ISPHStep:
             pres, extra = self.floating.solve(A, b, pres, dt, nbrs, dwr)
             iterations += extra
         p.pressure[:nf] = pres + hyd
+        if s.clamp_negative_pressure:
+            np.maximum(p.pressure[:nf], 0.0, out=p.pressure[:nf])
+            pres = p.pressure[:nf] - hyd
         self._departure[:nf] = pres
         tm["pressure_solve"] = time.perf_counter() - t3
 
