@@ -115,26 +115,26 @@ def test_unreadable_motion_file(tmp_path: Path):
         read_motion_file(tmp_path)  # a directory
 
 
-def test_piston_accelerating_a_column_gives_rho_a_l_at_its_face(tmp_path):
-    """The paddle-acceleration term of the mirrored wall pressure: a piston starting from rest
-    with acceleration a = S w^2 pushes a horizontal column of water (no gravity, a channel
-    closed above and below, free at its far end) as a rigid body; the pressure falls linearly
-    from rho a l at the face to 0 at the free end, l the distance from the first particle
-    column to the last one (which holds p = 0). Measured: the slope 1.03 rho a, the column 3 %
-    ahead of the piston after 10 steps. The density-invariant source is off: in this open
-    column its pull on the particles near the free end (short kernel sums inside its div r
-    > 1.9 rows) drove the column 68 % faster than the piston, a separate matter."""
+COLUMN_L, COLUMN_D, COLUMN_DX = 0.5, 0.2, 0.02
+
+
+def _piston_column(paddle_keys, solver_keys="", base_dir=None, steps=10):
+    """A horizontal column of water (no gravity, a channel closed above and below, free at its
+    far end) pushed or pulled by the piston at x = 0, stepped `steps` times at dt = 1 ms with the
+    density-invariant source off: in this open column its pull on the particles near the free
+    end (short kernel sums inside its div r > 1.9 rows) drove the column 68 % faster than the
+    piston, a separate matter. Returns (particles, paddle motion, case, t)."""
     from overwash.case import loads_case
     from overwash.geometry import build_particles
     from overwash.isph.step import ISPHStep
     from overwash.bodies.paddle import PaddleMotion
 
-    L, D, dx = 0.5, 0.2, 0.02
+    L, D = COLUMN_L, COLUMN_D
     case = loads_case(f"""
 [fluid]
 gravity = 0.0
 [resolution]
-dx = {dx}
+dx = {COLUMN_DX}
 [[geometry.fluid]]
 polygon = [[0.0, 0.0], [{L}, 0.0], [{L}, {D}], [0.0, {D}], [0.0, 0.0]]
 [[geometry.wall]]
@@ -146,21 +146,32 @@ solid_side = "right"
 [geometry.paddle]
 x = 0.0
 top = {D}
-stroke = 0.01
-period = 1.0
+{paddle_keys}
 [solver]
 density_relaxation = 0.0
+{solver_keys}
 [time]
 end_time = 0.02
 fixed_dt = 1e-3
-""")
+""", base_dir=base_dir)
     p = build_particles(case)
     paddle = PaddleMotion(case.geometry.paddle)
     step = ISPHStep(case, p, paddle)
     t = 0.0
-    for _ in range(10):
+    for _ in range(steps):
         step.advance(t, 1e-3)
         t += 1e-3
+    return p, paddle, case, t
+
+
+def test_piston_accelerating_a_column_gives_rho_a_l_at_its_face():
+    """The paddle-acceleration term of the mirrored wall pressure: a piston starting from rest
+    with acceleration a = S w^2 pushes the column as a rigid body; the pressure falls linearly
+    from rho a l at the face to 0 at the free end, l the distance from the first particle
+    column to the last one (which holds p = 0). Measured: the slope 1.03 rho a, the column 3 %
+    ahead of the piston after 10 steps."""
+    p, paddle, case, t = _piston_column("stroke = 0.01\nperiod = 1.0")
+    dx, D = COLUMN_DX, COLUMN_D
     nf = p.n_fluid
     x, y = p.pos[:nf, 0], p.pos[:nf, 1]
     a = paddle.acceleration(t)
@@ -176,54 +187,20 @@ fixed_dt = 1e-3
 
 
 def test_piston_pulled_back_leaves_the_column_with_the_pressure_clamped(tmp_path):
-    """solver.clamp_negative_pressure: a piston pulled back from a column of water (no
-    gravity, a closed channel, free far end) at a = -0.4 m/s^2 sucks it along with
-    p = rho a l < 0 at its face; with negative pressures clamped to zero the water holds no
-    tension, keeps p >= 0 and stays at rest while the piston leaves it, but for the row at
-    the face: the wall's mirrored pressure still carries the piston's acceleration (it is not
-    clamped), which pulls that row at about half the piston's acceleration."""
-    from overwash.case import loads_case
-    from overwash.geometry import build_particles
-    from overwash.isph.step import ISPHStep
-    from overwash.bodies.paddle import PaddleMotion
-
-    L, D, dx, a = 0.5, 0.2, 0.02, -0.4
-    t_file = np.linspace(0.0, 0.05, 51)
+    """solver.clamp_negative_pressure: a piston pulled back from the column at a = -0.4 m/s^2
+    sucks it along with p = rho a l < 0 at its face; with negative pressures clamped to zero
+    the water holds no tension, keeps p >= 0 and stays at rest while the piston leaves it, but
+    for the row at the face: the wall's mirrored pressure still carries the piston's
+    acceleration (it is not clamped), which pulls that row at about half the piston's."""
+    dx, D, a = COLUMN_DX, COLUMN_D, -0.4
     motion = tmp_path / "pull.csv"
-    motion.write_text("t,x\n" + "".join(f"{t},{0.5 * a * t * t}\n" for t in t_file))
+    motion.write_text("t,x\n" + "".join(f"{t},{0.5 * a * t * t}\n"
+                                        for t in np.linspace(0.0, 0.05, 51)))
 
     def run(clamp):
-        case = loads_case(f"""
-[fluid]
-gravity = 0.0
-[resolution]
-dx = {dx}
-[[geometry.fluid]]
-polygon = [[0.0, 0.0], [{L}, 0.0], [{L}, {D}], [0.0, {D}], [0.0, 0.0]]
-[[geometry.wall]]
-polyline = [[-0.1, 0.0], [{L}, 0.0]]
-solid_side = "right"
-[[geometry.wall]]
-polyline = [[{L}, {D}], [-0.1, {D}]]
-solid_side = "right"
-[geometry.paddle]
-x = 0.0
-top = {D}
-motion = "file"
-file = "{motion}"
-[solver]
-density_relaxation = 0.0
-clamp_negative_pressure = {str(clamp).lower()}
-[time]
-end_time = 0.02
-fixed_dt = 1e-3
-""", base_dir=tmp_path)
-        p = build_particles(case)
-        step = ISPHStep(case, p, PaddleMotion(case.geometry.paddle))
-        t = 0.0
-        for _ in range(10):
-            step.advance(t, 1e-3)
-            t += 1e-3
+        p, _, _, t = _piston_column(f'motion = "file"\nfile = "{motion}"',
+                                    f"clamp_negative_pressure = {str(clamp).lower()}",
+                                    base_dir=tmp_path)
         nf = p.n_fluid
         x, y = p.pos[:nf, 0], p.pos[:nf, 1]
         inner = (x < x.min() + 0.5 * dx) & (y > 3 * dx) & (y < D - 3 * dx)
