@@ -11,7 +11,7 @@ breakdown and ends with `particle_steps_per_s=<number>`. A benchmark, not a test
 The start of a run is its cheapest part (few PPE iterations, short pair lists). --from-run
 instead resumes the newest checkpoint of a run directory (any case; a copy in a temporary
 directory, so the run itself is not touched) and times the steps from there: e.g. the
-paper's case at 5 mm in its breaking phase (docs/performance.md, "Session 13"). The
+paper's case at 5 mm in its breaking phase (docs/performance.md, "The breaking phase"). The
 hierarchy rebuilt on resume is the one the run had, so the first steps are not a fresh start.
 --set KEY=VALUE (repeatable) changes a case setting for the benchmark, e.g.
 `--set solver.neighbour_list_steps=4`.

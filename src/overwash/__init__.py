@@ -5,9 +5,8 @@ import sys as _sys
 # Numba's thread pool runs the particle kernels on every core; a second, multi-threaded BLAS
 # pool (numpy's norms and dots in the pressure solve, the plate's small dense products) then
 # fights it for the same cores: its threads spin after each call while Numba's wait for a
-# core (measured here: 3 ms per 15k-element dot on 2 busy cores instead of microseconds; at
-# 2.6e5 particles one step's pressure solve took 0.155 s with OpenBLAS's default pool and
-# 0.077 s with one thread, docs/performance.md). BLAS work in a step is small, so one BLAS
+# core, and a small dot product then takes milliseconds instead of microseconds
+# (docs/numerics.md, "Threads"). BLAS work in a step is small, so one BLAS
 # thread loses nothing. The variables work only if set before numpy loads; where numpy came
 # first (a script that imports numpy, then overwash) the running pool is limited instead. A
 # user's own setting wins.

@@ -23,10 +23,9 @@ import numpy as np
 DEVICES = ("cpu", "cuda")
 # Particles per call of a pass's body on the CPU (the launchers' prange runs over these
 # chunks). A body is a loop over a range of particles rather than one particle because Numba
-# does not inline a large body into the prange loop: a call per particle with the bundles'
-# arrays as arguments cost 2x on a small pass and 1.2-1.3x on the assembly and the corrector
-# at 2.6e5 particles; per chunk the call is free. (Numba's inline="always" with the bundles
-# dropped the bodies' writes.)
+# does not inline a large body into the prange loop, and a call per particle with the bundles'
+# arrays as arguments is slow (docs/numerics.md, "Kernels"); per chunk the call costs nothing
+# measurable. (Numba's inline="always" with the bundles dropped the bodies' writes.)
 CPU_CHUNK = 256
 PASSES = ("effective_viscosity", "predict", "surface_pass", "row_counts", "fill_rows",
           "pressure_acceleration", "add_pressure_acceleration", "hydrostatic_acceleration",

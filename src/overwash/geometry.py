@@ -134,9 +134,9 @@ def fluid_points(case: Case) -> tuple[np.ndarray, np.ndarray]:
     # Numbered along the water's longer extent first, across it second (a long basin column by
     # column): the pressure matrix's neighbours are then close in index, and the multigrid
     # smoother's row blocks (multigrid.sweep_blocks) are strips across the water, which few
-    # pairs cross. Numbered row by row, a block of a 2.6e5-particle basin was less than one row
-    # of the basin long and 32 % of the matrix entries reached into another block, where the
-    # sweep is Jacobi instead of Gauss-Seidel (docs/performance.md).
+    # pairs cross. Numbered row by row, a block of a long basin is shorter than one row of it
+    # and many matrix entries reach into another block, where the sweep is Jacobi instead of
+    # Gauss-Seidel (docs/numerics.md, "Pressure solvers").
     if len(pts):
         ij = np.floor(pts / dx).astype(np.int64)
         span = ij.max(axis=0) - ij.min(axis=0)

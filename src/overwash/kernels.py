@@ -9,8 +9,8 @@ The functions here are plain @njit functions so that CPU kernels (and later GPU 
 same code; `kernel_id` selects the kernel without recompiling.
 
 The hot loops evaluate the sinc5 kernel from a table in s = q^2: a sine and a cosine per pair
-and pass were most of the cost of the particle passes (three passes took 0.25 s of a 0.7 s
-step at 2.6e5 particles). f(q) = sinc(pi q/2)^5 is a smooth, even function of q, hence of s;
+and pass were most of the cost of the particle passes (docs/performance.md).
+f(q) = sinc(pi q/2)^5 is a smooth, even function of q, hence of s;
 it is interpolated by cubic Hermite polynomials from its values and s-derivatives at 1024
 intervals (a 16 kB table), and dW/dr is the derivative of that interpolant (f'(q) = 2 q df/ds),
 so W and its gradient stay consistent. The table agrees with the closed form to ~1e-11 of

@@ -30,7 +30,7 @@ from .backends import CPU_CHUNK as CHUNK
 # launchers below and, one thread an item, by overwash.cuda_neighbours. The bundles are built
 # by the *_bundles functions, shared by both. No builtin min/max in them: the CUDA target of
 # Numba 0.68 fails to compile those (their *args overloads: "Signature mismatch").
-@register_jitable(inline="always")  # called in the inner loop: a call there cost the CPU 4-6 %
+@register_jitable(inline="always")  # called in the inner loop, where a call is not free
 def squared_distance(dx, dy):
     """dx^2 + dy^2, each square rounded on its own. The CUDA build overloads this
     (cuda_neighbours) with round-to-nearest intrinsics: by default NVVM contracts the sum into
@@ -103,7 +103,7 @@ def scan_over(lo, hi, fields, grid, prm):
         y_lo = cy - 1 if cy > 0 else 0
         y_hi = cy + 2 if cy + 2 < ncy else ncy
         # The loop is written out for each of the two criteria rather than choosing the
-        # radius in it: that choice cost the CPU build 5-8 % (code generation, not work).
+        # radius in it: that choice slowed the CPU build (code generation, not work).
         if per_particle:
             for oy in range(y_lo, y_hi):
                 for s in range(cell_start[oy * ncx + x_lo], cell_start[oy * ncx + x_hi]):
@@ -152,8 +152,8 @@ def _cell_of_cpu(n, fields, nbrs, prm):
 def _bin(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of, order, cell_start):
     """Each particle's cell (in parallel), then the counting sort into cells (serial):
     cell_start (ncell + 1) the start of each cell's range in order, a cell's particles in
-    ascending index. (The body called per particle inside the serial loop cost 2.2 ms more at
-    2.6e5 particles than this.)"""
+    ascending index. (The body called per particle inside the serial loop was slower than
+    this; docs/performance.md.)"""
     _cell_of_cpu(pos.shape[0], *cell_of_bundles(pos, xmin, ymin, inv_cell, ncx, ncy, cell_of))
     _counting_sort(cell_of, ncx * ncy, order, cell_start)
 

@@ -61,17 +61,17 @@ class Settings:
 
 # The documented full checks (docs/validation.md). The amplitude target is 2 % against linear
 # theory for the simulated fluid, i.e. with the viscous decay of the case's nu between paddle
-# and gauges (theory.progressive_wave_damping; measured -1.28 % and -1.24 % at dx = 0.01 m,
-# 2026-12-14; against inviscid theory -4.25 % and -2.68 %, also in the table of waves.py).
+# and gauges (theory.progressive_wave_damping; the table of waves.py gives the error against
+# both, with and without the decay).
 FULL = Settings(0.02, 5.0, 0.01, ("wave_T1.5_small", "wave_T1.2_small"), False,
                 0.015, 0.015, 0.01, 0.02, 0.02)
 # Quick (CI): dx = 0.05 m. Still water: with p = 0 at the water's edge (surface_pressure
-# "offset", the default) the bottom read -0.006 % (it was -2.5 % = dx/(2d) with p = 0 on the
-# surface particles); 1 % allowed. Waves: 20 particles
+# "offset", the default) the bottom pressure is exact but for noise (p = 0 on the surface
+# particles would put it dx/(2d) = 2.5 % low); 1 % allowed. Waves: 20 particles
 # over the depth and H/dx = 0.65-0.76 for the S = 0.01 m waves, far below the H/dx > 5 that SPH
 # wave studies need for the height; the gauges then read the surface to a fraction of a
-# spacing, with noise. Measured at dx = 0.03-0.05 m (docs/validation.md), A was off by -15 %
-# to +33 % and lambda by -7 % to +13 %, not converging monotonically: at this resolution the
+# spacing, with noise. At dx = 0.03-0.05 m the errors in A and lambda scatter widely and do
+# not converge monotonically (docs/validation.md): at this resolution the
 # check can only say "a wave of about the right height and phase speed", so the tolerances are
 # 25 % on A and 10 % on lambda. It catches a broken wave maker, solver or gauge, nothing finer.
 QUICK = Settings(0.05, 1.5, 0.05, ("wave_T1.5_small", "wave_T1.2_small"), True,

@@ -24,7 +24,7 @@ from .plate_fracture import min_piece_length, settle_time, split_body, split_sta
 from .plate_group import PlateGroup
 
 DIRECT_ADDED_MASS_COLUMNS = 24  # added-mass columns from which one LU serves them all
-DIRECT_ADDED_MASS_UNKNOWNS = 30_000  # and fluid particles up to which (measured at 15,500)
+DIRECT_ADDED_MASS_UNKNOWNS = 30_000  # and fluid particles up to which (the LU's fill grows fast)
 
 
 class FloatingPlates:
@@ -133,10 +133,10 @@ class FloatingPlates:
     def sensitivity_change(self, norms: np.ndarray) -> np.ndarray:
         """Relative change of the norm of each rigid-body column of B since M_a was computed
         (zero for the elastic columns): when water runs on to or off the plate its added mass
-        changes within a few steps (by a third in ~10 steps as an end dives in), faster than a
-        fixed refresh follows. The norm follows the wetted length; single entries (and the
-        elastic columns) change by 10-20 % a step as particles move past each other, which
-        would trigger every step."""
+        changes within a few steps (as an end dives in), faster than a fixed refresh follows.
+        The norm follows the wetted length; single entries (and the elastic columns) change by
+        more than the tolerance every step as particles move past each other, which would
+        trigger every step (docs/numerics.md, "Refresh of M_a")."""
         rigid = self.group.rigid_columns
         ref = self._B_norm_ref[rigid]
         change = np.zeros(len(norms))
@@ -145,10 +145,10 @@ class FloatingPlates:
 
     def direct_added_mass(self, n_columns: int) -> bool:
         """Whether one LU factorisation of the pressure matrix should serve the added mass's
-        columns (PressureSolver.solve_many) instead of a warm-started Krylov solve each: at
-        15,500 unknowns the factorisation cost 0.30 s, a back-solve 4 ms and a Krylov solve
-        17 ms (bench/added_mass.py), so it pays from about 24 columns; the factorisation
-        grows faster with the unknowns than a solve does (its fill), so not beyond
+        columns (PressureSolver.solve_many) instead of a warm-started Krylov solve each: a
+        back-solve costs a fraction of a Krylov solve, and the factorisation is paid back from
+        about DIRECT_ADDED_MASS_COLUMNS columns (bench/added_mass.py, docs/numerics.md); the
+        factorisation grows faster with the unknowns than a solve does (its fill), so not beyond
         DIRECT_ADDED_MASS_UNKNOWNS. One plate (at most a few dozen coordinates) keeps its
         Krylov solves, as before several plates."""
         return (len(self.group) > 1 and n_columns >= DIRECT_ADDED_MASS_COLUMNS

@@ -32,10 +32,10 @@ def settle_time(body: PlateBody) -> float:
     """How long after its split a piece's stress is not tested against the strength: one
     period of its first dry elastic mode. The piece's modal state at the split is a
     least-squares projection of the parent's deflection on modes whose curvature vanishes at
-    the new free end, and its curvature overshoots the parent's near that end (measured: a
-    1 m plate split at its centre at 5.09 kPa, each 0.5 m piece at 6.01 kPa on the next
-    step, which broke them again at once); the real crack relaxes that stress at the speed of
-    bending waves, i.e. within about that period."""
+    the new free end, and its curvature overshoots the parent's near that end (a plate split
+    at its centre showed each piece, on the next step, more stress than the parent broke at,
+    which broke them again at once: docs/numerics.md, "Breakup"); the real crack relaxes that
+    stress at the speed of bending waves, i.e. within about that period."""
     if not body.n_modes:
         return 0.0
     k = body.i_pitch + 1

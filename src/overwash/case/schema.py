@@ -302,8 +302,9 @@ class Solver(_Strict):
     tolerance: Real = Field(
         1.0e-5, gt=0, lt=1,
         description="relative residual tolerance of the pressure solve, |b - A p| <= tolerance |b| "
-        "(1e-5: the small-amplitude wave heights within 0.07 percentage points of 1e-6; at 1e-4 "
-        "they depended on the smoother's row order by up to 2.5 points; docs/numerics.md)")
+        "(1e-5: tight enough that the small-amplitude wave heights agree with 1e-6's, where at "
+        "1e-4 they depended on the order of the rows in the solve; docs/numerics.md, 'Pressure "
+        "solvers')")
     max_iterations: Int = Field(2000, ge=1, description="iteration cap of the pressure solve")
     amg_rebuild_factor: Real = Field(
         1.5, ge=1.0, description="rebuild the AMG hierarchy once iterations exceed this times the fresh count"
@@ -351,7 +352,7 @@ class Solver(_Strict):
         "midpoint",
         description="where the pressure solve sees the particles: 'midpoint' r^n + dt/2 u*, "
         "neutral for a gravity wave, or 'end' r^n + dt u* (the paper's Eq. 15), which damps one "
-        "by about pi omega dt / 2 per period (4 % at T = 1.2 s and dt = 5 ms); the midpoint needs "
+        "by about pi omega dt / 2 per period; the midpoint needs "
         "the surface projection passes, without which short surface waves grow: docs/numerics.md, "
         "'Time integration'",
     )

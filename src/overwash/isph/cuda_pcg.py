@@ -33,9 +33,10 @@ taken for a breakdown, not handled by a change of sign: then the relative residu
 NaN and ppe.PressureSolver goes on to its host fallbacks.
 
 Two sweeps before and two after (nu = 2) take about the CPU cycle's iterations on the same
-hierarchy, one sweep 1.2-1.3 times as many; both some 4-9 times fewer than Jacobi-PCG
-(docs/numerics.md, "Kernels"). nu = 2 is chosen for the fewer iterations (each costs three
-host-device synchronisations for the dot products), not yet timed on a GPU.
+hierarchy, one sweep somewhat more; both far fewer than Jacobi-PCG (tests/test_cuda_pcg.py;
+docs/numerics.md, "Kernels"). nu = 2 is chosen for the fewer iterations (each costs three
+host-device synchronisations for the dot products); its time on a GPU is what bench/gpu.py
+measures (docs/performance.md, "GPU").
 
 A kept hierarchy smooths its finest level with the matrix being solved (set_fine_operator), as
 multigrid.VCycle does; the Jacobi weight of that level stays the one estimated at the setup

@@ -33,8 +33,8 @@ MIN_FLUID_SHARE = 0.25  # of the Laplacian diagonal; a flat wall leaves about 0.
 SCAN_NORMAL = 0.25
 # wall share of the Laplacian diagonal above which the scan runs: water on a wall or a plate
 # (a squeezed sheet's top layer 1.3 dx above a wall has 0.03, its bottom layer 0.2-0.3) and not
-# the free crests of a wave, which keep the threshold test. Scanning free crests too (the S = 0.1 m wave at dx = 2 cm) doubled the crest's largest
-# speed at t = 1.5 s, 1.5 -> 3.3 m/s, and threw spray to y = 3.4 m by 1.9 s at dx = 1 cm.
+# the free crests of a wave, which keep the threshold test: scanning free crests too made the
+# S = 0.1 m wave's crests faster and threw spray (docs/numerics.md, "Free surface").
 SCAN_WALL_SHARE = 0.01
 
 

@@ -14,8 +14,8 @@ number of row blocks, Jacobi between blocks through the values of the previous s
 block count does not depend on the thread count, no thread reads another's fresh values and
 the dot products sum fixed blocks in order, so a solve gives the same bits with any number of
 threads. The cycle runs in float32
-(the matrix traffic halves; a preconditioner needs no more digits than CG's tolerance of
-~1e-6 sees), CG's vectors and sums in float64 (the PPE matrix itself is stored in float32,
+(the matrix traffic halves; a preconditioner needs no more digits than CG's tolerance
+sees), CG's vectors and sums in float64 (the PPE matrix itself is stored in float32,
 ppe._assemble). A kept hierarchy smooths its finest level with the
 matrix being solved (set_fine_operator): the coarse levels may lag the particles by many steps,
 the smoother may not. Measured on the basin's systems in docs/performance.md.
@@ -34,8 +34,8 @@ def sweep_blocks(n: int) -> int:
     """Row blocks of a hybrid sweep over n rows: a function of n only (not of the threads).
 
     Between blocks the sweep is Jacobi, which need not converge on an SPD matrix that is not
-    diagonally dominant; short blocks make it nearly all Jacobi (64 blocks of 40 rows made CG
-    diverge on a coarse basin at dx = 0.05 m). Blocks of >= 4096 rows keep it Gauss-Seidel."""
+    diagonally dominant; short blocks make it nearly all Jacobi (many short blocks made CG
+    diverge on a coarse basin). Blocks of >= 4096 rows keep it Gauss-Seidel."""
     return max(1, min(N_BLOCKS, n // MIN_BLOCK_ROWS))
 
 
@@ -346,8 +346,8 @@ class VCycle:
         self._fine_source = lv[0].A
         Ac = lv[-1].A.toarray().astype(np.float64)
         # The coarsest system (<= max_coarse = 500 unknowns) is solved by a product with its
-        # inverse, formed once per hierarchy: scipy's cho_solve cost 0.23 ms a call (its
-        # checks and a serial triangular solve), a fifth of a V-cycle at 10^4 particles.
+        # inverse, formed once per hierarchy: scipy's cho_solve (its checks and a serial
+        # triangular solve) was a large share of a V-cycle on small systems (docs/performance.md).
         try:
             self._coarse_inverse = sla.cho_solve(sla.cho_factor(Ac), np.eye(len(Ac)))
         except np.linalg.LinAlgError:
@@ -356,8 +356,8 @@ class VCycle:
     def set_fine_operator(self, A, layout=None):
         """Smooth the finest level with A, the matrix being solved, while the coarse levels stay
         those of the matrix the hierarchy was built from. On the wave basin's systems a kept
-        hierarchy then needs as few iterations as a fresh one, step after step (T = 1.2 s
-        basin at dx = 0.02 m, t = 0.5 s: 3-7 against 8-25 with the old fine matrix)."""
+        hierarchy then needs as few iterations as a fresh one, step after step, where smoothing
+        with the old fine matrix needed several times as many."""
         if self.levels and A is not self._fine_source:
             self.levels[0].set_operator(A, layout)
         self._fine_source = A

@@ -35,8 +35,8 @@ def _reach(indptr, cols, anchored, reached):
     marked neighbour: in water numbered along its longer extent with the free surface at the
     high end of each column (geometry.fluid_points) the first backward sweep carries the mark
     from the surface down every column, and a second finds nothing new. Sweeps stream through
-    the matrix in order; a breadth-first search reads it in a random order, which took 26 ms a
-    step at 2.6e5 particles. Where marks still spread after a few sweeps (water a sweep does
+    the matrix in order; a breadth-first search reads it in a random order, which is slow on a
+    large matrix. Where marks still spread after a few sweeps (water a sweep does
     not cross in order, e.g. after a dam break has mixed the numbering), a breadth-first
     search from the marked rows finishes. Either way the result is the connected set."""
     n = len(indptr) - 1
@@ -76,7 +76,7 @@ def _reach(indptr, cols, anchored, reached):
 def unanchored_rows(A, anchored=None) -> np.ndarray:
     """Rows in connected blocks of A (structurally symmetric) with no Dirichlet row and no row
     coupled to one: one O(nnz) pass in Numba (scipy's connected components plus the row sums
-    took half of the assembly time at 2.6e5 unknowns)."""
+    cost a large share of the assembly's time; docs/performance.md)."""
     n = A.shape[0]
     if anchored is None:  # else the assembly's (_fill_rows), the same test on the same rows
         anchored = np.empty(n, dtype=np.bool_)

@@ -76,8 +76,8 @@ def row_counts_over(lo, hi, fields, nbrs, prm):
                 continue
             # the same test as _fill_rows, F = r^2 dW/dr / r != 0, without reading the
             # positions: surface_pass wrote dwr = 0 for a coincident pair (no direction), and
-            # dwr = 0 is a pair in the list's skin, beyond the support at r* (storing those
-            # zeros made up to a fifth of the matrix in a moving wave)
+            # dwr = 0 is a pair in the list's skin, beyond the support at r*: storing it
+            # would only add zeros to the matrix, many of them where the water moves
             if dwr[s] != 0.0:
                 k += 1
                 reach[i] = max(reach[i], abs(j - i))
@@ -218,9 +218,9 @@ def fill_row_over(lo, hi, fields, nbrs, prm):
         inv_diag32[i] = 1.0 / vals[start]
         # a row coupled to a Dirichlet neighbour only at round-off level does not anchor
         anchored[i] = vals[start] - off > 1e-6 * abs(vals[start])
-        # each part of the row is left in neighbour-list order: sorting it cost more than the
-        # rest of the assembly (an insertion sort per row, 35 ms a step at 2.6e5 particles);
-        # only the multigrid setup needs sorted rows and sorts its own copy
+        # each part of the row is left in neighbour-list order: sorting it would cost more
+        # than the rest of the assembly (docs/performance.md); only the multigrid setup needs
+        # sorted rows and sorts its own copy
         # (PressureSolver._hierarchy)
 
 
@@ -357,7 +357,7 @@ def surface_pressure(normal, div_r, n_fluid, rho0, g, dx):
 
 @njit(parallel=True, cache=True)
 def _surface_pressure(normal, div_r, n_fluid, rho0, gx, gy, dx, out):
-    # in Numba: the same few numpy expressions took 8.5 ms a step at 2.6e5 particles
+    # in Numba: one pass over the particles instead of a chain of numpy temporaries
     for i in prange(n_fluid):
         ox = -normal[i, 0]
         oy = -normal[i, 1]
@@ -411,8 +411,8 @@ class PPESystem:
 
 class AssemblyBuffers:
     """The assembly's arrays, kept from one step to the next (grown with headroom when too
-    small). Fresh ones each step cost the first touch of ~50 MB of new memory at 2.6e5
-    particles, and held the last step's matrix beside the new one until it was replaced.
+    small). Fresh ones each step would pay for the first touch of new memory, and would hold
+    the last step's matrix beside the new one until it was replaced.
     The matrix that `assemble` returns lives in these arrays: the next assembly with the same
     buffers overwrites it (the solver's hierarchy keeps a copy of its own)."""
 
@@ -451,10 +451,9 @@ def _assemble(pos, n_fluid, nbrs, dwr, surface, rho_star, rho0, mass, h, kernel_
     # the columns again as offsets j - i for the multigrid's fine sweeps (multigrid.py)
     dcols = new("dcols", nnz, np.int16 if reach.max(initial=0) < 2**15 else np.int32)
     # The coefficients are stored in float32, one copy for CG and the multigrid smoother alike
-    # (a float64 matrix and a float32 copy for the smoother were 8 bytes a non-zero more).
-    # Rounding them moved the solution of captured wave and dam-break systems by 2-7e-6 of its
-    # norm (<= 0.4 Pa of 4e4) and left a residual of 3-11e-7 |b| against the float64 matrix,
-    # far below the tolerance of 1e-5 (docs/numerics.md, "Pressure solvers").
+    # (a float64 matrix beside a float32 copy for the smoother would be 8 bytes a non-zero
+    # more). The rounding changes the solution far below the solve's tolerance
+    # (docs/numerics.md, "Pressure solvers").
     vals = new("vals", nnz, np.float32)
     rhs = new("rhs", n_fluid, np.float64)
     small = nnz < 2**31
@@ -489,8 +488,8 @@ def _jacobi_sweep(indptr, cols, vals, rhs, p, p_new):
 
 def _smoothed_aggregation(A_sorted, max_coarse=500):
     """pyamg's smoothed-aggregation hierarchy as the solver uses it. Energy-minimising
-    prolongation: 5 CG iterations instead of 7 on the T = 1.2 s basin's systems at dx = 0.01 m
-    (62,500 unknowns), with a cheaper setup (docs/performance.md)."""
+    prolongation: fewer CG iterations on the wave basin's systems than pyamg's default
+    (Jacobi) prolongation smoothing, with a cheaper setup (docs/performance.md)."""
     import pyamg
 
     return pyamg.smoothed_aggregation_solver(A_sorted, symmetry="symmetric",
@@ -578,11 +577,11 @@ class PressureSolver:
         try:
             # pyamg wants canonical CSR; the assembled rows are in neighbour-list order.
             # The setup runs in float32, as the cycle does: the same levels and the same
-            # iterations on the wave basin's systems, a quarter less setup time, and less of
-            # the setup's transient memory, the peak of a run (docs/performance.md)
-            # float32 can fail where float64 does not: in the 5 mm plate run at t = 2.3 s a
-            # per-node B^T B of pyamg's energy smoother fell below float32's normal range, its
-            # inverse overflowed and the coarse levels came out NaN
+            # iterations on the wave basin's systems, a cheaper setup, and less of the setup's
+            # transient memory, the peak of a run (docs/performance.md)
+            # float32 can fail where float64 does not: a per-node B^T B of pyamg's energy
+            # smoother can fall below float32's normal range, its inverse overflow and the
+            # coarse levels come out NaN (docs/numerics.md, "Pressure solvers")
             for dtype in (np.float32, np.float64):
                 np.random.seed(12345)
                 A_sorted = A.astype(dtype)  # a copy (indices too), sorted in place
@@ -602,8 +601,8 @@ class PressureSolver:
             else:
                 self._vcycle = VCycle(ml)
             # the sorted copy, which pyamg keeps as its finest level anyway: keeping the
-            # assembled matrix instead held a second full matrix alive until the next rebuild
-            # (at 10^6 particles 2438 against 2380 bytes a particle); a hierarchy rebuilt
+            # assembled matrix instead would hold a second full matrix alive until the next
+            # rebuild (docs/performance.md); a hierarchy rebuilt
             # from the sorted copy is the same (sorting it again changes nothing)
             self._ml_source = A_sorted
         finally:
@@ -698,9 +697,8 @@ class PressureSolver:
     def solve_many(self, A, B: np.ndarray, X0: np.ndarray, direct: bool = False) -> None:
         """Solve A X = B for the columns of B, in place of X0 (the plates' added mass: one
         column per generalised coordinate). `direct`: one sparse LU factorisation and its
-        back-solves instead of a Krylov solve per column; with several floes on 15,500
-        unknowns it took 0.30 s to factorise and 0.04 s for 12 columns, against 1.3 s for
-        12 Krylov solves (bench/added_mass.py)."""
+        back-solves instead of a Krylov solve per column: cheaper where many columns share a
+        small matrix (bench/added_mass.py; FloatingPlates.direct_added_mass decides)."""
         n = B.shape[1]
         if direct:
             try:

@@ -2,8 +2,8 @@
 
 theta = 1/2 (the default) puts the pressure solve at the step's midpoint, which with the
 trapezoidal position update of Eq. 23 does not damp a linear oscillator; theta = 1 is the
-paper's Eq. 15, which damps a gravity wave by about pi omega dt / 2 per period (4 % at
-T = 1.2 s and dt = 5 ms). The midpoint relies on the surface projection passes to keep short
+paper's Eq. 15, which damps a gravity wave by about pi omega dt / 2 per period. The midpoint
+relies on the surface projection passes to keep short
 free-surface waves from growing (surface_projection.py; docs/numerics.md, "Time integration").
 
 Each pass is written once, as a body over a range of particles (`*_over`: lo, hi, a few named
@@ -34,8 +34,8 @@ def effective_viscosity_over(lo, hi, fields, nbrs, prm):
     prm (h, kernel_id, vol, nu, dx, u_max, use_surface_viscosity, eddy_coefficient);
     eddy_coefficient = (C_s dx)^2, 0 = laminar. |S| = sqrt(2 S:S) from the plain SPH velocity
     gradient sum V_j (u_j - u_i) grad W. With the eddy viscosity off only surface particles need
-    div u^n, so only they sum over their neighbours (a pass over every pair was 7 % of a step
-    at 2.6e5 particles); div_u is left as it was elsewhere.
+    div u^n, so only they sum over their neighbours (a pass over every pair would pay the
+    whole fluid's neighbour loop for the few surface rows); div_u is left as it was elsewhere.
     """
     pos, vel, surface, nu_eff, div_u = fields
     offsets, indices = nbrs

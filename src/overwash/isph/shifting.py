@@ -15,8 +15,8 @@ regular lattice (max_stable_diffusivity): a shift is an explicit diffusion step 
 positions, and with D mu > 1 the stiffest position mode overshoots and flips sign every step
 (> 2: it grows). The velocity law's D/h^2 = c |u| dt / h is c times the particle's CFL number,
 0.4 for the fastest particle at c = 2 and CFL 0.2, against 1/(mu_max h^2) = 0.083 for sinc5 at
-h = 1.2 dx: the dam break's pressure then alternated by a factor of 2-5 from step to step
-(docs/numerics.md).
+h = 1.2 dx: uncapped, the dam break's pressure alternated from step to step (docs/numerics.md,
+"A two-step oscillation").
 """
 from __future__ import annotations
 
@@ -78,9 +78,10 @@ def lattice_mu_max(kernel_id: int, h_factor: float) -> float:
 
 
 # D mu_max <= this. Above 2 the stiffest mode grows; between 1 and 2 it flips sign every step
-# while it decays, by |1 - D mu| <= 0.5 here. Measured (docs/numerics.md): with 2.0 the dam
-# break still alternated, with 1.0 the T = 1.2 s small-amplitude wave lost 1.4 % of its height
-# (the validation's 2 % target missed), with 1.5 neither.
+# while it decays, by |1 - D mu| <= 0.5 here. 1.5 lies between two that failed
+# (docs/numerics.md, "A two-step oscillation"): at 2.0 the dam break's pressure still
+# alternated, at 1.0 too little shifting at the crests left the small-amplitude wave outside
+# the validation's height target.
 STABILITY_FACTOR = 1.5
 
 

@@ -8,9 +8,10 @@
 One neighbour list serves the whole step: pairs that come within 2h at r* or r^{n+1} must all be
 in it. Each particle gets a skin that bounds its own displacement over the step (particle_skin),
 and a pair is listed when closer than 2h + s_i + s_j, at most 2h plus the skin of two of the
-fastest particles (2 u_max dt + ...). In a breaking wave the fastest particles move at 3-4 times
-the speed of the rest; one skin for all made the list 27 pairs a particle instead of 21 (the
-paper's case at 5 mm, t = 6.3 s), and every pair pass paid for the difference.
+fastest particles (2 u_max dt + ...). In a breaking wave the fastest particles move at several
+times the speed of the rest, so one skin for all, sized by them, would list many pairs that the
+slow particles do not need, and every pair pass would pay for them (docs/numerics.md, "One time
+step").
 """
 from __future__ import annotations
 
@@ -160,8 +161,8 @@ class ISPHStep:
                                                     kernels=self.kernels)
         self.u_max = 0.0
         # float32: the PPE coefficients it feeds are stored in float32 anyway, and in the
-        # pressure gradient and the plate's forces it is rounded at 6e-8; at 10^6 particles the
-        # float64 cache was 300 of the ~1900 bytes a particle (docs/performance.md)
+        # pressure gradient and the plate's forces it is rounded at 6e-8; a float64 cache would
+        # be a large share of a particle's memory (docs/performance.md)
         self._dwr = np.empty(0, dtype=np.float32)
         self._skin = np.empty(0)  # each particle's motion bound within the step (particle_skin)
         # the neighbour list in use and what it was built from; with neighbour_list_steps > 1 it
@@ -312,8 +313,8 @@ class ISPHStep:
         t2 = time.perf_counter()
         # The relaxation source gamma (1 - V sum W) / dt^2 gives a velocity correction
         # ~ gamma (1 - V sum W) h / dt: a step cut short (the last one before an end time)
-        # kicked the water by 1/dt (the dam break at dx = 0.02 m, continued after such a
-        # step: dt fell 30-fold, median pressure 1.7e8 Pa). Taken as
+        # kicks the water by 1/dt, and a run continued after it can collapse
+        # (docs/numerics.md, "A step cut short"). Taken as
         # gamma (1 - V sum W) / (dt dt_ref) it is the same on a normal step and bounded on a
         # short one (tests/test_step.py).
         relaxation = s.density_relaxation * (dt / max(dt, dt_ref) if dt_ref else 1.0)
@@ -372,8 +373,8 @@ class ISPHStep:
         k.correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
         # Wall contact before the shift (the shift must see water on the water's side of the
-        # walls: computed from particles still inside a wall or the paddle, it lost 57 % of the
-        # fluid of tests/test_guards.py's paddle jerk within 5 steps) and after it (a shift of
+        # walls: computed from particles still inside a wall or the paddle, it threw out much of
+        # the fluid of tests/test_guards.py's paddle jerk) and after it (a shift of
         # up to 0.2 dx a step can carry water behind a wall's surface: docs/numerics.md)
         k.wall_contact(p.pos, p.vel, nf, nbrs.offsets, nbrs.indices, p.dx, p.wall_normal,
                        p.wall_depth)
