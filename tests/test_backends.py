@@ -147,3 +147,49 @@ def test_device_cuda_without_a_gpu_is_one_line_and_exit_2(tmp_path):
                         "--end-time", "0.01", "--out", str(tmp_path / "r2"), "--no-progress"],
                        capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 2 and "solver.device" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_resume_on_cuda_without_a_gpu_is_one_line_and_exit_2(tmp_path):
+    """`resume --device cuda`, and a checkpoint of a run made with solver.device = 'cuda'
+    resumed without --device, on a machine without a GPU: one line and exit 2, the run
+    directory untouched."""
+    import h5py
+
+    from overwash.backends import cuda_status
+    from overwash.checkpoint import list_checkpoints
+
+    if cuda_status() is None:
+        pytest.skip("this machine can run CUDA kernels")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"}
+    env["NUMBA_NUM_THREADS"] = "1"
+    out = tmp_path / "r"
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "overwash.cli", *args, "--no-progress"],
+                              capture_output=True, text=True, env=env, timeout=300)
+
+    from overwash.cli import default_case_path
+
+    case = tmp_path / "case.toml"
+    case.write_text(default_case_path().read_text().replace(
+        "[output]", "[output]\ncheckpoint_interval = 0.01", 1))
+    r = cli("run", str(case), "--dx", "0.05", "--end-time", "0.02", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    r = cli("resume", str(out), "--end-time", "0.04", "--device", "cuda")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "cuda" in lines[0], r.stderr
+    # the checkpoint that a run on the CUDA backend writes names its device in the case
+    ckpt = list_checkpoints(out)[-1]
+    with h5py.File(ckpt, "r+") as f:
+        text = f.attrs["case_toml"]
+        cuda = (text.replace('device = "cpu"', 'device = "cuda"', 1) if 'device = "cpu"' in text
+                else text + '\n[solver]\ndevice = "cuda"\n')
+        assert cuda != text
+        f.attrs["case_toml"] = cuda
+    before = sorted(p.name for p in out.rglob("*"))
+    r = cli("resume", str(out), "--end-time", "0.04")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "solver.device" in lines[0], r.stderr
+    assert sorted(p.name for p in out.rglob("*")) == before

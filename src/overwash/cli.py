@@ -48,8 +48,12 @@ def run(
         _fail(str(exc))
     _check_device(c.solver.device)
     run_dir = out if out is not None else new_run_dir(Path("runs"), c.name)
+    from .backends import DeviceUnavailable
+
     try:
         sim = Simulation(c, run_dir, progress=progress)
+    except DeviceUnavailable as exc:
+        _fail(str(exc))
     except ValueError as exc:
         _fail(f"{path}: geometry: {exc}")
     typer.echo(f"case {c.name}: {sim.particles.n} particles ({sim.particles.n_fluid} fluid), "
@@ -92,6 +96,7 @@ def resume(
         "(default: the run's solver.device)"),
 ):
     """Continue a run from its newest valid checkpoint, appending to its output."""
+    from .backends import DeviceUnavailable
     from .case import CaseError
     from .checkpoint import CheckpointError
     from .simulation import Simulation
@@ -107,7 +112,9 @@ def resume(
     try:
         sim = Simulation.resume(run_dir, end_time=end_time, progress=progress,
                                 overrides=None if device is None else {"solver.device": device})
-    except (CheckpointError, CaseError) as exc:
+    except (CheckpointError, CaseError, DeviceUnavailable) as exc:
+        # DeviceUnavailable: a run made with solver.device = 'cuda', resumed without --device
+        # on a machine without a GPU
         _fail(str(exc))
     end = sim.case.time.end_time
     if sim.t >= end - 1e-12:

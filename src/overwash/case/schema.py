@@ -291,9 +291,10 @@ class Time(_Strict):
 class Solver(_Strict):
     device: Literal["cpu", "cuda"] = Field(
         "cpu",
-        description="where the particle passes run: 'cpu' (Numba threads) or 'cuda' (numba-cuda "
-        "on an NVIDIA GPU; the neighbour list and the pressure solve stay on the host for now, "
-        "docs/numerics.md); `overwash run --device` sets it for one run")
+        description="where the particle passes and the pressure solve's CG run: 'cpu' (Numba "
+        "threads) or 'cuda' (numba's CUDA target on an NVIDIA GPU; the neighbour list, the "
+        "multigrid setup and the particle arrays stay on the host, docs/numerics.md, 'Kernels'); "
+        "`overwash run --device` and `overwash resume --device` set it")
     pressure_solver: Literal["amg", "jacobi_cg", "jacobi"] = Field(
         "amg",
         description="'amg': assembled sparse PPE, CG preconditioned by pyamg; 'jacobi_cg': CG with "
