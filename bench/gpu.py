@@ -73,7 +73,8 @@ def main(argv=None):
         if left() <= 0:
             print(f"# skipped: step benchmark {device} at {n} (budget)")
             continue
-        rate = _step_rate(device, n, a.steps)
+        # a step benchmark that hangs or runs long must not eat the machine's lease
+        rate = _step_rate(device, n, a.steps, timeout=max(60.0, left() + 60.0))
         print(f"particle_steps_per_s_{device}_{n}={rate:.4g}", flush=True)
 
     if left() <= 0:
@@ -81,6 +82,9 @@ def main(argv=None):
         return 0
     records, walls, sim_t = {}, {}, {}
     for device in ("cpu", "cuda"):
+        if left() <= 0:
+            print(f"# skipped: the wave period on {device} (budget)")
+            return 0
         eta, wall, t_sim = _wave_period(device, a.periods)
         records[device], walls[device], sim_t[device] = eta, wall, t_sim
         print(f"period_wall_s_{device}={wall:.4g}", flush=True)
@@ -98,11 +102,16 @@ def main(argv=None):
     return 0
 
 
-def _step_rate(device: str, n: int, steps: int) -> float:
-    """bench/step.py in a fresh process (its JIT and GPU memory its own)."""
+def _step_rate(device: str, n: int, steps: int, timeout: float) -> float:
+    """bench/step.py in a fresh process (its JIT and GPU memory its own), stopped after
+    `timeout` seconds."""
     cmd = [sys.executable, str(ROOT / "bench" / "step.py"), "--n", str(n), "--steps", str(steps),
            "--warmup", "2", "--set", f'solver.device="{device}"']
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        print(f"# step benchmark {device} {n} stopped after {timeout:.0f} s")
+        return float("nan")
     print(r.stdout.strip())
     if r.returncode != 0:
         print(f"# step benchmark {device} {n} failed: {r.stderr.strip()[-400:]}")
