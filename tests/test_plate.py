@@ -200,15 +200,18 @@ def one_plate_state(out):
                 steps=sim.iteration, **logs)
 
 
-def test_one_plate_runs_bit_for_bit_as_before_several_plates(tmp_path):
-    """tests/data/one_plate_a26fd00.npz is one_plate_state run on the code of commit a26fd00,
-    before plates could be several (with contact and breakup): one plate must still give the
-    same particles and plate log. On the machine that wrote the file they agree to the last
-    bit; another CPU's code generation (an AMD EPYC with AVX-512 against the file's machine)
-    puts round-off in from the first step, which grows over the 150 steps to 2e-8 of a field's
-    largest value for the particles and 2.6e-6 for the plate's force (a sum of large pressure
-    terms that cancel): the bound is 1e-5 of each field's largest value."""
-    ref = np.load(Path(__file__).parent / "data" / "one_plate_a26fd00.npz")
+def test_one_plate_runs_as_its_reference(tmp_path):
+    """tests/data/one_plate_reference.npz is one_plate_state run on the code of the commit that
+    added it, where the plate's particles are placed at the step's end before the fluid's wall
+    contact and shift read them. The code before that commit reproduced the run of commit
+    a26fd00 (before plates could be several, with contact and breakup) within the bound below;
+    the placement moved the plate's force by 2 % of its largest value over the 150 steps. On
+    the machine that wrote a file the run agrees to the last bit; another CPU's code generation
+    (an AMD EPYC with AVX-512 against the file's machine) puts round-off in from the first step,
+    which grows over the 150 steps to 2e-8 of a field's largest value for the particles and
+    2.6e-6 for the plate's force (a sum of large pressure terms that cancel): the bound is 1e-5
+    of each field's largest value."""
+    ref = np.load(Path(__file__).parent / "data" / "one_plate_reference.npz")
     now = one_plate_state(tmp_path)
     assert int(ref["steps"]) == now["steps"] == 150
     for k in ref.files:

@@ -226,10 +226,14 @@ class FloatingPlates:
             if name in scalars:
                 setattr(self, k, scalars[name])
 
-    def finish(self, dt: float, t_end: float) -> None:
-        """After the corrector: wall contact, fracture, plate particles to the new state."""
+    def place(self) -> None:
+        """Plate particles to the plates' state at the step's end (their solve advanced it)."""
         a, b = self.range
-        self.plate_contact.resolve(dt)
-        self.fracture(t_end)
         self.p.pos[a:b] = self.group.positions()
         self.p.vel[a:b] = self.group.velocities()
+
+    def finish(self, dt: float, t_end: float) -> None:
+        """After the corrector: wall contact, fracture, plate particles to the new state."""
+        self.plate_contact.resolve(dt)
+        self.fracture(t_end)
+        self.place()

@@ -372,6 +372,11 @@ class ISPHStep:
                                       self.rho_star, rho0, self.gradient_form, self.correction)
         k.correct(p.pos, p.vel, self.vel_star, self.acc, nf, dt)
         self._set_boundaries(t + dt, p.pos, p.vel)
+        if self.floating is not None:
+            # the wall contact and the shift below see the plates' particles where they are at
+            # the step's end, as they see the paddle's (finish places them again after the
+            # plates' contact and fracture)
+            self.floating.place()
         # Wall contact before the shift (the shift must see water on the water's side of the
         # walls: computed from particles still inside a wall or the paddle, it threw out much of
         # the fluid of tests/test_guards.py's paddle jerk) and after it (a shift of
