@@ -4,8 +4,8 @@
     python bench/same_results.py REV_A REV_B --runs plate --threads 1
 
 Each commit's src/ and cases/ are exported with `git archive` into a work folder and each run
-is made there in a fresh process (PYTHONPATH set to that src/; `--threads` Numba threads,
-the same for both). The runs, short enough for a laptop:
+is made in a fresh process on that commit's src/ (PYTHONPATH; `--threads` Numba threads, the
+same for both) from the same case file, REV_A's, so that only the code differs. The runs, short enough for a laptop:
 
 - `default`: cases/default.toml at its dx, 1 s (the paddle, the beach, the gauges);
 - `wave_small`: cases/wave_T1.2_small.toml at dx = 0.02 m for one period (1.2 s);
@@ -68,11 +68,11 @@ def export(rev: str, dest: Path) -> Path:
     return dest
 
 
-def run_in(code: Path, name: str, out: Path, threads: int) -> dict:
+def run_in(code: Path, cases: Path, name: str, out: Path, threads: int) -> dict:
     case, overrides = RUNS[name]
     env = dict(os.environ, PYTHONPATH=str(code / "src"), NUMBA_NUM_THREADS=str(threads))
-    r = subprocess.run([sys.executable, "-c", CHILD, str(code / case), json.dumps(overrides),
-                        str(out)], env=env, capture_output=True, text=True, cwd=code)
+    r = subprocess.run([sys.executable, "-c", CHILD, str(cases / case), json.dumps(overrides),
+                        str(out)], env=env, capture_output=True, text=True, cwd=cases)
     if r.returncode != 0:
         raise SystemExit(f"{name} on {code.name}: the run failed:\n{r.stderr[-2000:]}")
     data = dict(np.load(out / "final.npz"))
@@ -92,12 +92,12 @@ def main(argv=None) -> int:
     codes = {rev: export(rev, work / f"code_{rev}") for rev in (a.rev_a, a.rev_b)}
     worst = 0.0
     for name in a.runs:
-        res = {rev: run_in(code, name, work / f"{name}_{rev}", a.threads)
+        res = {rev: run_in(code, codes[a.rev_a], name, work / f"{name}_{rev}", a.threads)
                for rev, code in codes.items()}
         ra, rb = res[a.rev_a], res[a.rev_b]
         print(f"{name}: {ra['_steps']} and {rb['_steps']} steps")
         if ra["_steps"] != rb["_steps"]:
-            print(f"  the step counts differ")
+            print("  the step counts differ")
             worst = float("inf")
         for field in sorted(k for k in ra if not k.startswith("_")):
             x, y = ra[field], rb.get(field)

@@ -193,3 +193,49 @@ def test_resume_on_cuda_without_a_gpu_is_one_line_and_exit_2(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "solver.device" in lines[0], r.stderr
     assert sorted(p.name for p in out.rglob("*")) == before
+
+
+VCYCLE_SCRIPT = textwrap.dedent("""
+    import sys
+    import numba
+    import numpy as np
+    from overwash.case import loads_case
+    from overwash.simulation import Simulation
+    sys.path.insert(0, sys.argv[2])
+    from test_backends import SCRIPT
+    WAVE = SCRIPT.split("WAVE = '''")[1].split("'''")[0]
+    numba.set_num_threads(1)
+    states = {}
+    for device in ("cpu", "cuda"):
+        case = loads_case(WAVE, overrides={"solver.device": device, "solver.tolerance": 1e-10})
+        sim = Simulation(case, sys.argv[1] + f"/vcycle_{device}", progress=False)
+        sim.step.solver.max_coarse = 20  # a hierarchy of several levels on this small system
+        sim.run()
+        print(f"levels_{device}={len(sim.step.solver._ml.levels)}")
+        states[device] = sim
+    a, b = states["cpu"], states["cuda"]
+    assert a.iteration == b.iteration >= 10, (a.iteration, b.iteration)
+    worst = 0.0
+    for field in ("pos", "vel", "pressure"):
+        x, y = getattr(a.particles, field), getattr(b.particles, field)
+        worst = max(worst, float(np.abs(x - y).max() / np.abs(x).max()))
+    print(f"worst={worst:.3e}")
+""")
+
+
+def test_cuda_backend_with_a_multilevel_pressure_solve_under_the_simulator(tmp_path):
+    """The step on both backends with the pressure solve's V-cycle over several levels (the
+    test above is below the coarsest size, so its solve is the dense coarse one): the GPU's
+    Jacobi-smoothed cycle and the CPU's own smoother take different paths to the solution, so
+    the states agree to the solve's tolerance, not to the bit. With the relative residual at
+    1e-10 the pressure differs by at most about that share of its scale, and ten steps carry
+    it into the velocities and positions: asserted to 1e-8 of each field's scale."""
+    env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_NUM_THREADS="1")
+    wave = SCRIPT.split("WAVE = )[1].split(")[0]  # the small wave case above
+    r = subprocess.run([sys.executable, "-c", VCYCLE_SCRIPT, str(tmp_path), wave], env=env,
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    levels = {d: int(r.stdout.split(f"levels_{d}=")[1].split()[0]) for d in ("cpu", "cuda")}
+    assert levels["cpu"] > 1 and levels["cuda"] > 1, levels
+    worst = float(r.stdout.strip().split("worst=")[-1])
+    assert worst <= 1e-8, worst
