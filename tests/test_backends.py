@@ -201,9 +201,7 @@ VCYCLE_SCRIPT = textwrap.dedent("""
     import numpy as np
     from overwash.case import loads_case
     from overwash.simulation import Simulation
-    sys.path.insert(0, sys.argv[2])
-    from test_backends import SCRIPT
-    WAVE = SCRIPT.split("WAVE = '''")[1].split("'''")[0]
+    WAVE = sys.argv[2]
     numba.set_num_threads(1)
     states = {}
     for device in ("cpu", "cuda"):
@@ -231,7 +229,7 @@ def test_cuda_backend_with_a_multilevel_pressure_solve_under_the_simulator(tmp_p
     1e-10 the pressure differs by at most about that share of its scale, and ten steps carry
     it into the velocities and positions: asserted to 1e-8 of each field's scale."""
     env = dict(os.environ, NUMBA_ENABLE_CUDASIM="1", NUMBA_NUM_THREADS="1")
-    wave = SCRIPT.split("WAVE = )[1].split(")[0]  # the small wave case above
+    wave = SCRIPT.split("WAVE = '''")[1].split("'''")[0]  # the small wave case above
     r = subprocess.run([sys.executable, "-c", VCYCLE_SCRIPT, str(tmp_path), wave], env=env,
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
