@@ -220,7 +220,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=0.01)
     ap.add_argument("--cases", nargs="+", default=PAPER_CASES)
-    ap.add_argument("--max-periods", type=float, default=None)
+    ap.add_argument("--max-periods", type=float, default=None,
+                    help="end each run after this many wave periods from t = 0 (not from the "
+                    "plate's t0: t* = max_periods - t0/T at the end)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "validation" / "plate")
     ap.add_argument("--analyse-only", action="store_true")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
